@@ -1,0 +1,124 @@
+"""Frozen, JSON-round-trippable specs: what an env is, what a method is, what one run is."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+PROFILES = ("smoke", "quick", "paper")
+CAPABILITIES = ("modes", "control")
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Data and training budgets of one profile for one environment.
+
+    Attributes:
+        offline_episodes: episodes collected per offline variant (the methods' training data).
+        active_episodes: episodes of the active variant a method may see while fitting, without
+            labels (SWMPO synthesises its FSM from them).
+        test_episodes: held-out active-variant episodes that are scored.
+        episode_steps: steps per collected episode (time limit).
+        n_seeds: seeds a matrix runs by default under this profile.
+        fit_time_limit_s: a method that would exceed this stops with status ``failed``.
+        rl_steps: environment steps for control methods.
+    """
+
+    offline_episodes: int
+    active_episodes: int
+    test_episodes: int
+    episode_steps: int
+    n_seeds: int = 1
+    fit_time_limit_s: float = 600.0
+    rl_steps: int = 0
+
+
+@dataclass(frozen=True)
+class EnvSpec:
+    """A suite environment.
+
+    Attributes:
+        id: CLI id, e.g. ``"pointmass"``.
+        gym_id: gymnasium id under the ``modebench/`` namespace.
+        entry_point: ``"module:Class"`` of the gymnasium.Env.
+        mode_names: the ground-truth modes, in label order.
+        offline_variants: variant name -> constructor kwargs (same modes, other layouts).
+        active_variant: the held-out variant's name; its kwargs are in ``variants``.
+        behaviour_policy: ``"module:function"``; ``function(env, seed) -> policy(obs) -> action``,
+            built after each reset, may read ``env.unwrapped`` (it only collects data).
+        profiles: profile name -> Budget.
+        description: one line for ``bench list``.
+    """
+
+    id: str
+    gym_id: str
+    entry_point: str
+    mode_names: tuple[str, ...]
+    offline_variants: dict[str, dict[str, Any]]
+    active_variant: tuple[str, dict[str, Any]]
+    behaviour_policy: str
+    profiles: dict[str, Budget]
+    description: str = ""
+
+    @property
+    def n_modes(self) -> int:
+        return len(self.mode_names)
+
+    def variant_kwargs(self, variant: str) -> dict[str, Any]:
+        if variant == self.active_variant[0]:
+            return dict(self.active_variant[1])
+        return dict(self.offline_variants[variant])
+
+    def budget(self, profile: str) -> Budget:
+        return self.profiles[profile]
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    """A suite method.
+
+    Attributes:
+        id: CLI id, e.g. ``"hmm"``.
+        entry_point: ``"module:Class"`` of an estimator following scikit-learn conventions.
+        capabilities: subset of ``CAPABILITIES``.
+        sees_labels: reference methods (the oracle) are handed test labels; nothing else is.
+        extra: the pip extra that provides its optional dependency, if any.
+        description: one line for ``bench list``.
+    """
+
+    id: str
+    entry_point: str
+    capabilities: tuple[str, ...] = ("modes",)
+    sees_labels: bool = False
+    extra: str | None = None
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything that determines one run; its hash is the run id."""
+
+    method: str
+    env: str
+    seed: int
+    profile: str
+    params: dict[str, Any] = field(default_factory=dict)
+    protocol: dict[str, Any] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RunSpec:
+        return cls(**data)
+
+    @property
+    def run_id(self) -> str:
+        digest = hashlib.sha256(self.to_json().encode()).hexdigest()[:12]
+        return f"{self.method}-{self.env}-s{self.seed}-{digest}"

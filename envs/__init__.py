@@ -1,0 +1,41 @@
+"""Every suite environment is registered here, with the suite and with gymnasium.
+
+Adding an environment = one module (its docstring is the env's card) + one ``register`` call.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from bench.registry import Registry
+from bench.specs import Budget, EnvSpec
+
+ENVS: Registry[EnvSpec] = Registry("env")
+
+
+def register(spec: EnvSpec) -> EnvSpec:
+    """Register with the suite and, under the same entry point, with gymnasium."""
+    ENVS.register(spec)
+    if spec.gym_id not in gymnasium.registry:
+        default_steps = spec.profiles["quick"].episode_steps
+        gymnasium.register(spec.gym_id, entry_point=spec.entry_point, max_episode_steps=default_steps)
+    return spec
+
+
+register(
+    EnvSpec(
+        id="toy-switching",
+        gym_id="modebench/ToySwitching-v0",
+        entry_point="envs.toy_switching:ToySwitchingEnv",
+        mode_names=("left", "right"),
+        offline_variants={"layout-0": {"layout_seed": 0}, "layout-1": {"layout_seed": 1}},
+        active_variant=("active-100", {"layout_seed": 100}),
+        behaviour_policy="envs.toy_switching:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=4, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=600),
+            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=20, episode_steps=200, n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="two-mode region-switching linear system (smoke tests)",
+    )
+)
