@@ -39,3 +39,39 @@ register(
         description="two-mode region-switching linear system (smoke tests)",
     )
 )
+
+register(
+    EnvSpec(
+        id="pointmass",
+        gym_id="modebench/PointMass-v0",
+        entry_point="envs.pointmass:PointMassEnv",
+        mode_names=("land", "water", "ice"),
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
+        active_variant=("active-1000", {"layout_seed": 1000}),
+        behaviour_policy="envs.pointmass:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900),
+            "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=200, n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="2-D point mass on land, water (drag + current) and ice (low friction)",
+    )
+)
+
+register(
+    EnvSpec(
+        id="lidar-racing",
+        gym_id="modebench/LidarRacing-v0",
+        entry_point="envs.lidar_racing:LidarRacingEnv",
+        mode_names=("asphalt", "gravel", "ice", "mud"),
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(4)},
+        active_variant=("active-100", {"layout_seed": 100, "surfaces": ("asphalt", "gravel", "ice")}),
+        behaviour_policy="envs.lidar_racing:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900),
+            "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=400, n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="kinematic car with a 16-ray LiDAR on a walled track; surfaces asphalt, gravel, ice, mud",
+    )
+)

@@ -1,0 +1,218 @@
+"""``bench``: list, collect, run, leaderboard, show.
+
+Bad input prints one line on stderr and exits 2, before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from bench.hparams import HParamError, parse_overrides
+from bench.registry import UnknownIdError
+from bench.specs import PROFILES
+
+DEFAULT_RESULTS = "results"
+
+
+class UsageError(Exception):
+    """Bad command-line input: reported on one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, not argparse's usage block
+        raise UsageError(message)
+
+
+def _progress(iterable, **kwargs):
+    from tqdm import tqdm
+
+    return tqdm(iterable, file=sys.stderr, dynamic_ncols=True, **kwargs)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from envs import ENVS
+    from methods import METHODS
+
+    if args.what == "envs":
+        rows = [{"id": s.id, "gym_id": s.gym_id, "modes": list(s.mode_names),
+                 "offline_variants": list(s.offline_variants), "active_variant": s.active_variant[0],
+                 "description": s.description} for s in ENVS]
+    else:
+        rows = [{"id": s.id, "capabilities": list(s.capabilities), "sees_labels": s.sees_labels,
+                 "extra": s.extra, "description": s.description} for s in METHODS]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    for row in rows:
+        detail = ", ".join(row["modes"]) if args.what == "envs" else ", ".join(row["capabilities"])
+        print(f"{row['id']:<20} {detail:<32} {row['description']}")
+    return 0
+
+
+def _seeds(args: argparse.Namespace, default: int) -> list[int]:
+    if args.seed is not None:
+        return list(args.seed)
+    n = args.seeds if args.seeds is not None else default
+    if n < 1:
+        raise UsageError("--seeds must be at least 1")
+    return list(range(n))
+
+
+def _check_profile(profile: str) -> None:
+    if profile not in PROFILES:
+        raise UsageError(f"unknown profile {profile!r}; choose from {', '.join(PROFILES)}")
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    from bench import protocol
+    from bench.data import mode_shares
+    from envs import ENVS
+
+    _check_profile(args.profile)
+    specs = [ENVS.spec(e) for e in args.env]
+    for spec in specs:
+        for seed in _seeds(args, 1):
+            if seed < 0:
+                raise UsageError("seeds must be non-negative integers")
+    for spec in specs:
+        for seed in _seeds(args, 1):
+            params = protocol.protocol_params(spec.id, args.profile, seed)
+            requests = [r for rs in protocol.data_requests(spec.id, params).values() for r in rs]
+            for request in _progress(requests, desc=f"collect {spec.id} seed {seed}", unit="dataset"):
+                episodes = protocol.load(request)
+                shares = mode_shares(episodes, spec.n_modes)
+                text = ", ".join(f"{n} {s:.1%}" for n, s in zip(spec.mode_names, shares))
+                steps = sum(len(e) for e in episodes)
+                print(f"{spec.id} {request.variant:<14} seed {request.seed:<7} {len(episodes):>4} episodes "
+                      f"{steps:>7} steps  {text}")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from bench import records
+    from bench.executors import EXECUTORS, execute
+    from bench.harness import make_specs, prepare_data
+    from envs import ENVS
+
+    _check_profile(args.profile)
+    if args.executor not in EXECUTORS:
+        raise UsageError(f"unknown executor {args.executor!r}; choose from {', '.join(EXECUTORS)}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers must be at least 1")
+    overrides = parse_overrides(args.set or [])
+    specs = []
+    for env in args.env:
+        seeds = _seeds(args, ENVS.spec(env).budget(args.profile).n_seeds)
+        specs += make_specs(args.method, [env], seeds, args.profile, overrides)
+    results = Path(args.results)
+    done = records.completed_ids(results)
+    todo = [s for s in specs if s.run_id not in done]
+    skipped = len(specs) - len(todo)
+    if skipped:
+        print(f"skipping {skipped} run(s) already recorded ok in {records.records_path(results)}", file=sys.stderr)
+    prepare_data(todo, _progress)
+    failed = 0
+    for record in _progress(execute(todo, args.executor, args.workers), total=len(todo), desc="runs", unit="run"):
+        records.append(record, results)
+        failed += record.status != "ok"
+        score = record.metrics.get("levenshtein_accuracy")
+        detail = f"levenshtein_accuracy={score:.4f}" if score is not None else record.error
+        print(f"{record.status:<6} {record.run_id:<44} {record.wall_time_s:7.1f}s  {detail}", flush=True)
+    print(f"{len(todo)} run(s) done, {failed} failed; records in {records.records_path(results)}")
+    return 1 if failed else 0
+
+
+def cmd_leaderboard(args: argparse.Namespace) -> int:
+    from bench.leaderboard import mode_id_table, write_mode_id
+
+    out = write_mode_id(args.results, args.out) if args.out else write_mode_id(args.results)
+    table = mode_id_table(args.results)
+    shown = ["env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean", "levenshtein_accuracy_std",
+             "accuracy_mean", "fit_time_s_mean"]
+    if len(table):
+        print(table[[c for c in shown if c in table]].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    print(f"wrote {out} ({len(table)} rows)")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from bench import records
+    from bench.registry import load_entry_point
+    from methods import METHODS
+
+    record = records.find(args.results, args.run_id)
+    if record is None:
+        raise UsageError(f"no run {args.run_id!r} in {records.records_path(args.results)}")
+    summary: dict[str, Any] = {k: getattr(record, k) for k in
+                               ("run_id", "method", "env", "seed", "profile", "status", "error", "metrics",
+                                "params", "wall_time_s", "started_at", "git_commit")}
+    print(json.dumps(summary, indent=2, sort_keys=False))
+    if record.method in METHODS:
+        describe = getattr(load_entry_point(METHODS.spec(record.method).entry_point), "describe_run", None)
+        if describe is not None and record.info:
+            print(describe(record.info))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="bench", description="ModeBench: world models of mode-switching environments")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("list", help="list registered envs or methods")
+    p.add_argument("what", choices=["envs", "methods"])
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_list)
+
+    def seeds(p: argparse.ArgumentParser) -> None:
+        group = p.add_mutually_exclusive_group()
+        group.add_argument("--seeds", type=int, help="run seeds 0..N-1 (default: the profile's count)")
+        group.add_argument("--seed", type=int, action="append", help="an explicit seed (repeatable)")
+
+    p = sub.add_parser("collect", help="collect and cache an env's datasets")
+    p.add_argument("--env", action="append", required=True)
+    p.add_argument("--profile", default="quick")
+    seeds(p)
+    p.set_defaults(func=cmd_collect)
+
+    p = sub.add_parser("run", help="run a method x env x seed matrix")
+    p.add_argument("--method", action="append", required=True)
+    p.add_argument("--env", action="append", required=True)
+    p.add_argument("--profile", default="quick")
+    seeds(p)
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a hyperparameter (METHOD.KEY=VALUE targets one method)")
+    p.add_argument("--workers", type=int, help="parallel runs (default: the machine's cores)")
+    p.add_argument("--executor", default="local", help="local (default) or ray")
+    p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("leaderboard", help="write leaderboards/mode_id.csv from the records")
+    p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.add_argument("--out", help="output folder (default: the suite's leaderboards/)")
+    p.set_defaults(func=cmd_leaderboard)
+
+    p = sub.add_parser("show", help="print one run's record (and a SWMPO run's FSM)")
+    p.add_argument("run_id")
+    p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.set_defaults(func=cmd_show)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except (UsageError, UnknownIdError, HParamError, ValueError, RuntimeError) as exc:
+        print(f"bench: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("bench: interrupted; finished runs are recorded, re-run to resume", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""Records -> leaderboard tables (pandas). Rows never mix profiles; only ``ok`` runs count."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import hashlib
+import json
+
+import pandas as pd
+
+from bench import records
+from bench.metrics import METRIC_KEYS
+
+LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
+EXTRA_KEYS = ("fit_time_s",)
+
+
+def config_hash(params: dict) -> str:
+    """Short id of a hyperparameter set, so rows never mix configurations either."""
+    return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
+
+
+def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
+    """One row per (env, method, profile, config): n_seeds and mean/std of each metric over seeds."""
+    rows = [
+        {"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
+         "seed": r.seed, **r.metrics}
+        for r in records.load(results_dir)
+        if r.status == "ok" and "levenshtein_accuracy" in r.metrics
+    ]
+    keys = [k for k in (*METRIC_KEYS, *EXTRA_KEYS)]
+    columns = ["env", "method", "profile", "config", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")]
+    if not rows:
+        return pd.DataFrame(columns=columns)
+    frame = pd.DataFrame(rows)
+    # A seed re-run under the same config keeps its last record.
+    frame = frame.drop_duplicates(["env", "method", "profile", "config", "seed"], keep="last")
+    grouped = frame.groupby(["env", "method", "profile", "config"], sort=True)
+    table = grouped.size().rename("n_seeds").to_frame()
+    for key in keys:
+        if key in frame:
+            table[f"{key}_mean"] = grouped[key].mean()
+            table[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0)
+    table = table.reset_index()
+    return table.sort_values(["env", "profile", "levenshtein_accuracy_mean"], ascending=[True, True, False])
+
+
+def write_mode_id(results_dir: str | Path, out_dir: str | Path = LEADERBOARD_DIR) -> Path:
+    out = Path(out_dir) / "mode_id.csv"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table = mode_id_table(results_dir)
+    tmp = out.with_suffix(".csv.tmp")
+    table.to_csv(tmp, index=False, float_format="%.4f")
+    tmp.replace(out)
+    return out

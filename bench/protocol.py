@@ -1,0 +1,91 @@
+"""The evaluation protocol: which data a method may see, and what it is scored on.
+
+For a run (env, profile, seed), with the profile's Budget:
+- offline data: ``offline_episodes`` behaviour-policy episodes of each offline variant, labels
+  withheld from the method;
+- active budget: ``active_episodes`` unlabelled episodes of the held-out active variant (SWMPO
+  synthesises its FSM from them; every method may use them);
+- test: ``test_episodes`` further active-variant episodes, scored against their ground-truth
+  modes. Only reference methods (``sees_labels``) are handed the test labels.
+
+Each dataset has its own seed derived from the run seed, so the same run seed gives the same
+data and different seeds give independent data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from bench.episode import Episode, ModeDataset
+
+SEED_STRIDE = 100_000  # data seeds of run seed s lie in [s * stride, (s + 1) * stride)
+ACTIVE_FIT_OFFSET = 50_000
+TEST_OFFSET = 70_000
+
+
+@dataclass(frozen=True)
+class DataRequest:
+    """One dataset to collect: the cache key."""
+
+    env: str
+    variant: str
+    n_episodes: int
+    episode_steps: int
+    seed: int
+
+
+def protocol_params(env_id: str, profile: str, seed: int) -> dict[str, Any]:
+    """The protocol's parameters of one run, recorded in its RunSpec."""
+    from envs import ENVS
+
+    spec = ENVS.spec(env_id)
+    budget = spec.budget(profile)
+    base = seed * SEED_STRIDE
+    return {
+        "offline_variants": list(spec.offline_variants),
+        "active_variant": spec.active_variant[0],
+        "offline_episodes": budget.offline_episodes,
+        "active_episodes": budget.active_episodes,
+        "test_episodes": budget.test_episodes,
+        "episode_steps": budget.episode_steps,
+        "fit_time_limit_s": budget.fit_time_limit_s,
+        "offline_seeds": [base + 1000 * i for i in range(len(spec.offline_variants))],
+        "active_seed": base + ACTIVE_FIT_OFFSET,
+        "test_seed": base + TEST_OFFSET,
+    }
+
+
+def data_requests(env_id: str, protocol: dict[str, Any]) -> dict[str, list[DataRequest]]:
+    """The datasets a run needs: {"offline": [...], "active": [...], "test": [...]}."""
+    steps = protocol["episode_steps"]
+    offline = [
+        DataRequest(env_id, v, protocol["offline_episodes"], steps, s)
+        for v, s in zip(protocol["offline_variants"], protocol["offline_seeds"])
+    ]
+    active = protocol["active_variant"]
+    return {
+        "offline": offline,
+        "active": [DataRequest(env_id, active, protocol["active_episodes"], steps, protocol["active_seed"])]
+        if protocol["active_episodes"]
+        else [],
+        "test": [DataRequest(env_id, active, protocol["test_episodes"], steps, protocol["test_seed"])],
+    }
+
+
+def load(request: DataRequest) -> list[Episode]:
+    from bench.data import collect
+
+    return collect(request.env, request.variant, request.n_episodes, request.episode_steps, request.seed)
+
+
+def build(env_id: str, protocol: dict[str, Any]) -> tuple[ModeDataset, list[Episode]]:
+    """(training dataset with labels withheld, labelled test episodes)."""
+    from envs import ENVS
+
+    requests = data_requests(env_id, protocol)
+    offline = [ep.without_labels() for r in requests["offline"] for ep in load(r)]
+    active = [ep.without_labels() for r in requests["active"] for ep in load(r)]
+    test = [ep for r in requests["test"] for ep in load(r)]
+    dataset = ModeDataset(offline=offline, active=active, n_modes=ENVS.spec(env_id).n_modes, env_id=env_id)
+    return dataset, test

@@ -1,0 +1,88 @@
+"""hmm: a Gaussian HMM (hmmlearn) over per-transition features.
+
+Each transition t is the feature vector [o_t, a_t, o_{t+1} - o_t] (``include_obs=False`` drops
+o_t), standardised on the training data. The HMM is fitted with EM on all training episodes
+(offline and the unlabelled active budget) from ``n_restarts`` random initialisations, keeping
+the one of highest log-likelihood; test episodes are decoded with Viterbi.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from hmmlearn.hmm import GaussianHMM
+from sklearn.preprocessing import StandardScaler
+
+from bench.episode import Episode, ModeDataset, transition_features
+from methods.base import ModeMethod
+
+
+class HMMModes(ModeMethod):
+    """hmmlearn ``GaussianHMM`` on standardised transition features."""
+
+    def __init__(
+        self,
+        n_modes: int | None = None,
+        covariance_type: str = "full",
+        n_iter: int = 100,
+        tol: float = 1e-3,
+        n_restarts: int = 3,
+        include_obs: bool = True,
+        seed: int = 0,
+    ):
+        self.n_modes = n_modes
+        self.covariance_type = covariance_type
+        self.n_iter = n_iter
+        self.tol = tol
+        self.n_restarts = n_restarts
+        self.include_obs = include_obs
+        self.seed = seed
+
+    def _features(self, episodes: list[Episode]) -> np.ndarray:
+        feats = transition_features(episodes)
+        if not self.include_obs:
+            obs_dim = episodes[0].observations.shape[1]
+            feats = feats[:, obs_dim:]
+        return feats
+
+    def fit(self, dataset: ModeDataset) -> HMMModes:
+        start = time.perf_counter()
+        episodes = dataset.episodes
+        k = self._resolved_n_modes(dataset)
+        self.scaler_ = StandardScaler().fit(self._features(episodes))
+        x = self.scaler_.transform(self._features(episodes))
+        lengths = [len(ep) for ep in episodes]
+        best, best_score, scores = None, -np.inf, []
+        for r in range(self.n_restarts):
+            model = GaussianHMM(
+                n_components=k,
+                covariance_type=self.covariance_type,
+                n_iter=self.n_iter,
+                tol=self.tol,
+                random_state=self.seed * 1000 + r,
+                min_covar=1e-3,
+            )
+            model.fit(x, lengths)
+            score = float(model.score(x, lengths))
+            scores.append(score)
+            if score > best_score:
+                best, best_score = model, score
+        self.model_ = best
+        self.log_likelihood_ = best_score
+        self.restart_scores_ = scores
+        self.fit_time_s_ = time.perf_counter() - start
+        return self
+
+    def predict_modes(self, episode: Episode) -> np.ndarray:
+        x = self.scaler_.transform(self._features([episode]))
+        return self.model_.predict(x).astype(np.int64)
+
+    def run_info(self) -> dict:
+        return {
+            "fit_time_s": self.fit_time_s_,
+            "log_likelihood": self.log_likelihood_,
+            "restart_log_likelihoods": self.restart_scores_,
+            "converged": bool(self.model_.monitor_.converged),
+            "em_iterations": int(self.model_.monitor_.iter),
+        }

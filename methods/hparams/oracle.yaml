@@ -1,0 +1,2 @@
+# Per-env hyperparameters of OracleModes; keys are __init__ arguments.
+default: {}
