@@ -51,6 +51,7 @@ class EnvSpec:
             built after each reset, may read ``env.unwrapped`` (it only collects data).
         profiles: profile name -> Budget.
         description: one line for ``bench list``.
+        min_mode_share: every mode's least share of offline behaviour-policy steps (tested).
     """
 
     id: str
@@ -62,6 +63,7 @@ class EnvSpec:
     behaviour_policy: str
     profiles: dict[str, Budget]
     description: str = ""
+    min_mode_share: float = 0.05
 
     @property
     def n_modes(self) -> int:

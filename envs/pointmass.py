@@ -10,7 +10,7 @@ plus N(0, 0.005^2) velocity noise), with the terrain under the mass at o_t selec
 | mode | control gain k | friction/drag c | current u |
 |------|----------------|-----------------|-----------|
 | land | 5.0 | 4.0 (velocity follows the action) | 0 |
-| water | 2.0 | 1.0 | a layout-specific current of speed 0.6 |
+| water | 2.0 | 1.0 | (0.6, -0.3), the same in every layout |
 | ice | 1.0 | 0.1 (keeps sliding) | 0 |
 
 One transition (v, a, v') pins down (k, c, u), so the mode is identifiable from single steps.
@@ -21,7 +21,7 @@ Task: reach the goal (resampled at each reset). Reward ``-0.1 |goal - p'|`` per 
 arrival within 0.3, which terminates the episode.
 
 Variants: ``layout_seed`` draws a Voronoi map of 8 sites, each labelled with a mode (every mode at
-least twice), and the water current's direction. Offline layouts 0, 1, 2; the held-out active
+least twice). Offline layouts 0, 1, 2; the held-out active
 layout is 1000. The regions' positions, and so the mode-transition structure, differ between
 layouts; the mode set is the same.
 """
@@ -37,7 +37,7 @@ import numpy as np
 MODE_NAMES = ("land", "water", "ice")
 GAIN = (5.0, 2.0, 1.0)
 DRAG = (4.0, 1.0, 0.1)
-CURRENT_SPEED = 0.6
+CURRENT = (0.6, -0.3)  # the same in every layout: water is one mode, with one dynamics
 DT = 0.1
 SIZE = 10.0
 GRID = 100  # terrain raster cells per side: mode lookup is one array index
@@ -47,17 +47,15 @@ N_SITES = 8
 COLOURS = np.array([[120, 170, 90], [70, 120, 200], [210, 235, 245]], dtype=np.uint8)
 
 
-def make_layout(layout_seed: int) -> tuple[np.ndarray, tuple[float, float]]:
-    """Terrain raster (GRID, GRID) of mode ids indexed [row=y, col=x] and the water current."""
+def make_layout(layout_seed: int) -> np.ndarray:
+    """Terrain raster (GRID, GRID) of mode ids indexed [row=y, col=x]."""
     rng = np.random.default_rng(layout_seed)
     sites = rng.uniform(0.0, SIZE, size=(N_SITES, 2))
     labels = rng.permutation(np.concatenate([np.arange(3), np.arange(3), rng.integers(0, 3, N_SITES - 6)]))
     centres = (np.arange(GRID) + 0.5) * SIZE / GRID
     gx, gy = np.meshgrid(centres, centres)  # gx varies along columns (x), gy along rows (y)
     d2 = (gx[..., None] - sites[:, 0]) ** 2 + (gy[..., None] - sites[:, 1]) ** 2
-    grid = labels[np.argmin(d2, axis=-1)].astype(np.int64)
-    angle = rng.uniform(0.0, 2.0 * math.pi)
-    return grid, (CURRENT_SPEED * math.cos(angle), CURRENT_SPEED * math.sin(angle))
+    return labels[np.argmin(d2, axis=-1)].astype(np.int64)
 
 
 class PointMassEnv(gym.Env):
@@ -69,7 +67,7 @@ class PointMassEnv(gym.Env):
     def __init__(self, layout_seed: int = 0, render_mode: str | None = None):
         self.layout_seed = layout_seed
         self.render_mode = render_mode
-        self.grid, self.current = make_layout(layout_seed)
+        self.grid = make_layout(layout_seed)
         self._grid_list = self.grid.tolist()  # python lists index faster than numpy scalars
         high = np.array([SIZE, SIZE, 10.0, 10.0, SIZE, SIZE], dtype=np.float32)
         self.observation_space = gym.spaces.Box(-high, high, dtype=np.float32)
@@ -100,7 +98,7 @@ class PointMassEnv(gym.Env):
         x, y, vx, vy = self._state
         m = self.mode_at(x, y)
         k, c = GAIN[m], DRAG[m]
-        ux, uy = self.current if m == 1 else (0.0, 0.0)
+        ux, uy = CURRENT if m == 1 else (0.0, 0.0)
         nx, ny = self.np_random.standard_normal(2).tolist()
         vx += DT * (k * ax - c * (vx - ux)) + NOISE * nx
         vy += DT * (k * ay - c * (vy - uy)) + NOISE * ny

@@ -1,0 +1,138 @@
+"""The environment contract, checked for every registered env (gymnasium's test_envs style)."""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from sklearn.discriminant_analysis import QuadraticDiscriminantAnalysis
+from sklearn.ensemble import RandomForestClassifier, RandomForestRegressor
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+from bench.data import mode_shares
+from bench.episode import transition_features
+from bench.rollout import make_env, rollout
+from envs import ENVS
+
+SPECS = ENVS.list()
+ids = [s.id for s in SPECS]
+
+
+def _budget(spec):
+    quick = spec.budget("quick")
+    return min(quick.offline_episodes, 20), quick.episode_steps
+
+
+@functools.cache
+def _offline(env_id: str):
+    spec = ENVS.spec(env_id)
+    n, steps = _budget(spec)
+    return [ep for i, v in enumerate(spec.offline_variants) for ep in rollout(env_id, v, n, steps, 1000 * i)]
+
+
+@functools.cache
+def _active(env_id: str):
+    spec = ENVS.spec(env_id)
+    _, steps = _budget(spec)
+    return rollout(env_id, spec.active_variant[0], 4, steps, 99_000)
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_gymnasium_and_sb3_checkers(spec):
+    env = make_env(spec.id, spec.active_variant[0]).unwrapped
+    gym_check_env(env, skip_render_check=True)
+    sb3_check_env(env, warn=False)
+    env.close()
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_mode_in_info_every_step_and_deterministic(spec):
+    def modes_and_obs(seed: int):
+        env = make_env(spec.id, spec.active_variant[0], episode_steps=60)
+        env.action_space.seed(seed)
+        obs, info = env.reset(seed=seed)
+        modes, observations = [info["mode"]], [obs]
+        for _ in range(60):
+            obs, _, term, trunc, info = env.step(env.action_space.sample())
+            modes.append(info["mode"])
+            observations.append(obs)
+            if term or trunc:
+                break
+        env.close()
+        return modes, np.array(observations)
+
+    modes, obs = modes_and_obs(3)
+    assert all(type(m) is int and 0 <= m < spec.n_modes for m in modes)
+    again, obs_again = modes_and_obs(3)
+    assert modes == again and np.array_equal(obs, obs_again)
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_batched_reward_and_termination_agree_with_step(spec):
+    episodes = _active(spec.id)
+    env = make_env(spec.id, spec.active_variant[0]).unwrapped
+    for ep in episodes:
+        obs, act, nxt = ep.transitions()
+        np.testing.assert_allclose(env.reward_fn(obs, act, nxt), ep.rewards, rtol=1e-4, atol=1e-4)
+        np.testing.assert_array_equal(env.termination_fn(obs, act, nxt), ep.terminations)
+    env.close()
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_rgb_array_render_without_display(spec):
+    env = make_env(spec.id, spec.active_variant[0], render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(env.action_space.sample())
+    frame = env.render()
+    env.close()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_behaviour_policy_visits_every_mode(spec):
+    shares = mode_shares(_offline(spec.id), spec.n_modes)
+    assert shares.min() >= spec.min_mode_share, dict(zip(spec.mode_names, shares.round(3)))
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_modes_identifiable_from_single_transitions(spec):
+    """A supervised classifier on [o, a, o' - o] from the offline variants labels the held-out
+    active variant: >= 0.9 and well above the majority share. The better of a random forest and
+    QDA counts: modes that differ in linear dynamics differ in the class-conditional covariance of
+    (o, a, o' - o), which QDA models exactly and axis-aligned forest splits approximate poorly
+    (on pointmass a forest reached 0.80, QDA 0.99); forests suit nonlinear, contact-rich modes."""
+    offline, active = _offline(spec.id), _active(spec.id)
+    x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
+    xt, yt = transition_features(active), np.concatenate([e.transition_modes for e in active])
+    classifiers = [
+        make_pipeline(StandardScaler(), QuadraticDiscriminantAnalysis(reg_param=1e-3)),
+        RandomForestClassifier(n_estimators=60, min_samples_leaf=2, n_jobs=1, random_state=0),
+    ]
+    acc = max(float(np.mean(clf.fit(x, y).predict(xt) == yt)) for clf in classifiers)
+    majority = float(np.bincount(yt).max() / len(yt))
+    assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), (acc, majority)
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_modes_have_distinct_dynamics(spec):
+    """Per-mode forward models predict their own mode's active-variant transitions with clearly
+    lower error than every other mode's model."""
+    offline, active = _offline(spec.id), _active(spec.id)
+    obs_dim = offline[0].observations.shape[1]
+    x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
+    xt, yt = transition_features(active), np.concatenate([e.transition_modes for e in active])
+    inputs, targets = x[:, : -obs_dim], x[:, -obs_dim:]
+    scale = targets.std(0) + 1e-8
+    models = {m: RandomForestRegressor(n_estimators=30, min_samples_leaf=3, n_jobs=1, random_state=0)
+              .fit(inputs[y == m], targets[y == m] / scale) for m in np.unique(y)}
+    for m in np.unique(yt):
+        sel = yt == m
+        errors = {k: float(np.mean((mod.predict(xt[sel, : -obs_dim]) - xt[sel, -obs_dim:] / scale) ** 2))
+                  for k, mod in models.items()}
+        others = [e for k, e in errors.items() if k != m]
+        assert errors[m] < 0.7 * min(others), (spec.mode_names[m], errors)

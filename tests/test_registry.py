@@ -1,0 +1,53 @@
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import pytest
+
+import envs
+from bench.registry import DuplicateIdError, Registry, UnknownIdError
+from envs import ENVS
+from methods import METHODS
+
+
+@dataclass(frozen=True)
+class _Spec:
+    id: str
+    entry_point: str = "collections:OrderedDict"
+
+
+def test_duplicate_id_raises():
+    reg: Registry[_Spec] = Registry("thing")
+    reg.register(_Spec("a"))
+    with pytest.raises(DuplicateIdError):
+        reg.register(_Spec("a"))
+
+
+def test_unknown_id_suggests_closest():
+    with pytest.raises(UnknownIdError, match="did you mean 'pointmass'"):
+        ENVS.spec("pointmas")
+    with pytest.raises(UnknownIdError, match="did you mean 'hmm'"):
+        METHODS.spec("hmn")
+
+
+def test_make_builds_from_entry_point():
+    reg: Registry[_Spec] = Registry("thing")
+    reg.register(_Spec("d"))
+    assert reg.make("d", x=1) == {"x": 1}
+
+
+@pytest.mark.parametrize("spec", ENVS.list(), ids=lambda s: s.id)
+def test_env_spec_is_consistent_and_gymnasium_makes_it(spec):
+    assert spec.gym_id.startswith("modebench/")
+    assert set(spec.profiles) == {"smoke", "quick", "paper"}
+    assert spec.offline_variants and spec.active_variant[0] not in spec.offline_variants
+    env = gym.make(spec.gym_id, **spec.variant_kwargs(spec.active_variant[0]))
+    assert tuple(env.unwrapped.mode_names) == spec.mode_names
+    env.close()
+
+
+def test_required_envs_and_methods_registered():
+    assert {"pointmass", "toy-switching"} <= set(ENVS.ids())
+    assert {"oracle", "random", "hmm"} <= set(METHODS.ids())
+    assert envs.ENVS is ENVS
