@@ -74,10 +74,8 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
     _check_profile(args.profile)
     specs = [ENVS.spec(e) for e in args.env]
-    for spec in specs:
-        for seed in _seeds(args, 1):
-            if seed < 0:
-                raise UsageError("seeds must be non-negative integers")
+    if any(seed < 0 for seed in _seeds(args, 1)):
+        raise UsageError("seeds must be non-negative integers")
     for spec in specs:
         for seed in _seeds(args, 1):
             params = protocol.protocol_params(spec.id, args.profile, seed)

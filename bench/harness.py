@@ -89,9 +89,26 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int], profile: s
     return specs
 
 
+@contextlib.contextmanager
+def _single_threaded() -> Iterator[None]:
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with threadpool_limits(limits=1):
+            yield
+    finally:
+        torch.set_num_threads(threads)
+
+
 def _seed_everything(seed: int) -> None:
+    import torch
+
     random.seed(seed)
     np.random.seed(seed % 2**32)
+    torch.manual_seed(seed)
 
 
 def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any]]:
@@ -121,7 +138,7 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     """Run one spec to a RunRecord; any failure becomes a ``failed`` record, never an exception."""
     if isinstance(spec, dict):
         spec = RunSpec.from_dict(spec)
-    started = dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    started = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     t0 = time.perf_counter()
     metrics: dict[str, float] = {}
     info: dict[str, Any] = {}
@@ -129,7 +146,9 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     try:
         _seed_everything(spec.seed)
         limit = spec.protocol.get("fit_time_limit_s")
-        with time_limit(limit, f"{spec.method} on {spec.env} ({spec.profile} profile)"):
+        # One BLAS/torch thread per run: parallel runs share the cores fairly (oversubscribed
+        # BLAS made a 6 s fit take 46 s on 2 cores) and results do not depend on thread count.
+        with _single_threaded(), time_limit(limit, f"{spec.method} on {spec.env} ({spec.profile} profile)"):
             metrics, info = evaluate_modes(spec)
     except Exception as exc:  # recorded, and the matrix goes on
         error = f"{type(exc).__name__}: {exc}"

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import hashlib
 import json
+from pathlib import Path
 
 import pandas as pd
 
-from bench import records
+from bench import records, stats
 from bench.metrics import METRIC_KEYS
 
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
@@ -30,7 +29,8 @@ def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
         if r.status == "ok" and "levenshtein_accuracy" in r.metrics
     ]
     keys = [k for k in (*METRIC_KEYS, *EXTRA_KEYS)]
-    columns = ["env", "method", "profile", "config", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")]
+    columns = ["env", "method", "profile", "config", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
+        + [f"levenshtein_accuracy_{s}" for s in ("iqm", "ci_low", "ci_high")]
     if not rows:
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame(rows)
@@ -42,6 +42,11 @@ def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
         if key in frame:
             table[f"{key}_mean"] = grouped[key].mean()
             table[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0)
+    # IQM with a 95% bootstrap interval over seeds (Agarwal et al. 2021) for the headline metric.
+    ci = grouped["levenshtein_accuracy"].apply(lambda v: stats.stratified_bootstrap_ci(v.to_numpy(), reps=1000))
+    table["levenshtein_accuracy_iqm"] = ci.map(lambda t: t[0])
+    table["levenshtein_accuracy_ci_low"] = ci.map(lambda t: t[1])
+    table["levenshtein_accuracy_ci_high"] = ci.map(lambda t: t[2])
     table = table.reset_index()
     return table.sort_values(["env", "profile", "levenshtein_accuracy_mean"], ascending=[True, True, False])
 

@@ -21,7 +21,8 @@ def test_list_json():
     pm = next(e for e in envs if e["id"] == "pointmass")
     assert pm["gym_id"] == "modebench/PointMass-v0" and pm["modes"] == ["land", "water", "ice"]
     methods = json.loads(bench("list", "methods", "--json").stdout)
-    assert {"id": "oracle", "capabilities": ["modes"]}.items() <= next(m for m in methods if m["id"] == "oracle").items()
+    oracle = next(m for m in methods if m["id"] == "oracle")
+    assert oracle["capabilities"] == ["modes"] and oracle["sees_labels"]
 
 
 @pytest.mark.parametrize("args, needle", [
@@ -64,6 +65,7 @@ def test_run_leaderboard_show_end_to_end(tmp_path):
     assert proc.returncode == 0, proc.stderr
     rows = list(csv.DictReader((out / "mode_id.csv").open()))
     assert {r["method"] for r in rows} == {"oracle", "random"}
-    assert {"env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean", "levenshtein_accuracy_std"} <= set(rows[0])
+    assert {"env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean",
+            "levenshtein_accuracy_std"} <= set(rows[0])
     show = bench("show", oracle["run_id"], "--results", str(results))
     assert show.returncode == 0 and oracle["run_id"] in show.stdout

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import functools
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
@@ -126,13 +125,19 @@ def test_modes_have_distinct_dynamics(spec):
     obs_dim = offline[0].observations.shape[1]
     x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
     xt, yt = transition_features(active), np.concatenate([e.transition_modes for e in active])
-    inputs, targets = x[:, : -obs_dim], x[:, -obs_dim:]
+    # Envs whose observation also holds geometry-driven features (LiDAR ranges) name the dims
+    # whose change carries the dynamics; the others predict every dim.
+    env = make_env(spec.id, spec.active_variant[0]).unwrapped
+    dims = np.asarray(getattr(env, "dynamics_dims", range(obs_dim)))
+    env.close()
+    inputs, targets = x[:, : -obs_dim], x[:, -obs_dim:][:, dims]
+    test_inputs, test_targets = xt[:, : -obs_dim], xt[:, -obs_dim:][:, dims]
     scale = targets.std(0) + 1e-8
     models = {m: RandomForestRegressor(n_estimators=30, min_samples_leaf=3, n_jobs=1, random_state=0)
               .fit(inputs[y == m], targets[y == m] / scale) for m in np.unique(y)}
     for m in np.unique(yt):
         sel = yt == m
-        errors = {k: float(np.mean((mod.predict(xt[sel, : -obs_dim]) - xt[sel, -obs_dim:] / scale) ** 2))
+        errors = {k: float(np.mean((mod.predict(test_inputs[sel]) - test_targets[sel] / scale) ** 2))
                   for k, mod in models.items()}
         others = [e for k, e in errors.items() if k != m]
         assert errors[m] < 0.7 * min(others), (spec.mode_names[m], errors)
