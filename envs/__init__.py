@@ -64,14 +64,64 @@ register(
         gym_id="modebench/LidarRacing-v0",
         entry_point="envs.lidar_racing:LidarRacingEnv",
         mode_names=("asphalt", "gravel", "ice", "mud"),
-        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(4)},
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(8)},
         active_variant=("active-100", {"layout_seed": 100, "surfaces": ("asphalt", "gravel", "ice")}),
         behaviour_policy="envs.lidar_racing:behaviour_policy",
         profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
-            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900),
-            "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=400, n_seeds=10, fit_time_limit_s=3600),
+            "smoke": Budget(offline_episodes=2, active_episodes=2, test_episodes=3, episode_steps=100,
+                            n_seeds=2, fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=200,
+                            n_seeds=5, fit_time_limit_s=900),
+            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=400,
+                            n_seeds=10, fit_time_limit_s=3600),
         },
         description="kinematic car with a 16-ray LiDAR on a walled track; surfaces asphalt, gravel, ice, mud",
+    )
+)
+
+register(
+    EnvSpec(
+        id="salamander",
+        gym_id="modebench/Salamander-v0",
+        entry_point="envs.salamander:SalamanderEnv",
+        mode_names=("land", "water"),
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
+        active_variant=("active-100", {"layout_seed": 100}),
+        behaviour_policy="envs.salamander:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=600, n_seeds=5,
+                            fit_time_limit_s=600),
+            "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=1000, n_seeds=10,
+                            fit_time_limit_s=3600),
+        },
+        description="MuJoCo amphibious salamander robot walking on land and swimming in pools",
+    )
+)
+
+register(
+    EnvSpec(
+        id="bipedal-hardcore",
+        gym_id="modebench/BipedalHardcore-v0",
+        entry_point="envs.bipedal_hardcore:BipedalHardcoreEnv",
+        mode_names=("grass", "stump", "stairs", "pit"),
+        # start_mix = probabilities of starting on the pad / before a stump / stairs / pit.
+        offline_variants={
+            "stump-pit": {"layout_seed": 0, "start_mix": (0.1, 0.4, 0.2, 0.3)},
+            "stairs": {"layout_seed": 1, "start_mix": (0.1, 0.3, 0.4, 0.2)},
+            "stump-stairs": {"layout_seed": 2, "start_mix": (0.1, 0.4, 0.3, 0.2)},
+        },
+        active_variant=("active-pit-100", {"layout_seed": 100, "start_mix": (0.1, 0.25, 0.25, 0.4)}),
+        behaviour_policy="envs.bipedal_hardcore:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=60),
+            "quick": Budget(offline_episodes=30, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
+                            fit_time_limit_s=900),
+            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=500, n_seeds=10,
+                            fit_time_limit_s=3600),
+        },
+        description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit)",
     )
 )

@@ -1,7 +1,8 @@
 """hmm: a Gaussian HMM (hmmlearn) over per-transition features.
 
 Each transition t is the feature vector [o_t, a_t, o_{t+1} - o_t] (``include_obs=False`` drops
-o_t), standardised on the training data. The HMM is fitted with EM on all training episodes
+o_t; ``obs_dims`` keeps only those observation dims in o_t and o_{t+1} - o_t, e.g. an env's
+velocities where positions carry no dynamics), standardised on the training data. The HMM is fitted with EM on all training episodes
 (offline and the unlabelled active budget) from ``n_restarts`` random initialisations, keeping
 the one of highest log-likelihood; test episodes are decoded with Viterbi.
 """
@@ -29,6 +30,7 @@ class HMMModes(ModeMethod):
         tol: float = 1e-3,
         n_restarts: int = 3,
         include_obs: bool = True,
+        obs_dims: list | None = None,
         seed: int = 0,
     ):
         self.n_modes = n_modes
@@ -37,14 +39,18 @@ class HMMModes(ModeMethod):
         self.tol = tol
         self.n_restarts = n_restarts
         self.include_obs = include_obs
+        self.obs_dims = obs_dims
         self.seed = seed
 
     def _features(self, episodes: list[Episode]) -> np.ndarray:
         feats = transition_features(episodes)
-        if not self.include_obs:
-            obs_dim = episodes[0].observations.shape[1]
-            feats = feats[:, obs_dim:]
-        return feats
+        obs_dim = episodes[0].observations.shape[1]
+        act_dim = feats.shape[1] - 2 * obs_dim
+        dims = np.arange(obs_dim) if self.obs_dims is None else np.asarray(self.obs_dims, dtype=int)
+        obs_part = feats[:, dims] if self.include_obs else feats[:, :0]
+        action_part = feats[:, obs_dim : obs_dim + act_dim]
+        delta_part = feats[:, obs_dim + act_dim :][:, dims]
+        return np.hstack([obs_part, action_part, delta_part])
 
     def fit(self, dataset: ModeDataset) -> HMMModes:
         start = time.perf_counter()
