@@ -79,14 +79,17 @@ def cmd_collect(args: argparse.Namespace) -> int:
     for spec in specs:
         for seed in _seeds(args, 1):
             params = protocol.protocol_params(spec.id, args.profile, seed)
-            requests = [r for rs in protocol.data_requests(spec.id, params).values() for r in rs]
-            for request in _progress(requests, desc=f"collect {spec.id} seed {seed}", unit="dataset"):
-                episodes = protocol.load(request)
+            groups = protocol.data_requests(spec.id, params)
+            requests = [r for rs in groups.values() for r in rs]
+            loaded = {r: protocol.load(r) for r in _progress(requests, desc=f"collect {spec.id} seed {seed}",
+                                                            unit="dataset")}
+            offline = [ep for r in groups["offline"] for ep in loaded[r]]
+            rows = [(f"{r.variant} seed {r.seed}", loaded[r]) for r in requests] + [("offline (pooled)", offline)]
+            for label, episodes in rows:
                 shares = mode_shares(episodes, spec.n_modes)
                 text = ", ".join(f"{n} {s:.1%}" for n, s in zip(spec.mode_names, shares))
                 steps = sum(len(e) for e in episodes)
-                print(f"{spec.id} {request.variant:<14} seed {request.seed:<7} {len(episodes):>4} episodes "
-                      f"{steps:>7} steps  {text}")
+                print(f"{spec.id:<18} {label:<24} {len(episodes):>4} episodes {steps:>7} steps  {text}")
     return 0
 
 

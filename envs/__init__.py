@@ -117,11 +117,13 @@ register(
         profiles={
             "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
                             fit_time_limit_s=60),
-            "quick": Budget(offline_episodes=30, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
+            # Walkers fall, so episodes are short (~125 steps): 60 per variant give ~22k transitions.
+            "quick": Budget(offline_episodes=60, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
                             fit_time_limit_s=900),
             "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=500, n_seeds=10,
                             fit_time_limit_s=3600),
         },
         description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit)",
+        min_mode_share=0.03,  # obstacles are a few columns wide; the issue asks for >= 3% each
     )
 )
