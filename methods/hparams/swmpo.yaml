@@ -1,0 +1,26 @@
+# Per-env hyperparameters of SWMPO (methods/swmpo/method.py); keys are __init__ arguments.
+# Budgets are epochs clipped to [min_steps, max_steps] Adam steps per training call.
+default:
+  z_dim: 2
+  eq1_width: 128
+  eq1_depth: 2
+  eq1_predictor: linear
+  beta: 0.001
+  eq1_epochs: 60.0
+  primitive_width: 128
+  primitive_depth: 2
+  primitive_epochs: 40.0
+  refine_rounds: 3
+  refine_epochs: 15.0
+  min_steps: 300
+  max_steps: 3000
+  batch_size: 256
+  lr: 0.001
+  eps: null            # null: derived from the errors between primitives (pruning.default_eps)
+  eps_quantile: 0.05
+  predicate_features: transition+errors
+  counterfactual_weight: 0.3
+  tree_max_depth: 4
+  tree_min_samples_leaf: 10
+toy-switching: {}
+pointmass: {}

@@ -1,0 +1,109 @@
+"""Standardisation and per-transition arrays shared by every SWMPO stage.
+
+All networks see standardised inputs ``[(o - mu_o) / sd_o, (a - mu_a) / sd_a]`` and predict the
+standardised observation change ``(o' - o - mu_d) / sd_d``; the statistics come from the offline
+transitions. Prediction errors are mean squared errors in these standardised units, so every
+observation dimension counts alike whatever its scale. The predicate trees, in contrast, read raw
+observations so that their thresholds are readable in the env's own units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from bench.episode import Episode
+
+_MIN_STD = 1e-6  # constant dimensions (e.g. a wall-clamped coordinate) must not divide by zero
+
+
+@dataclass
+class Scaler:
+    """Per-dimension affine standardisation ``(x - mean) / std``."""
+
+    mean: np.ndarray
+    std: np.ndarray
+
+    @classmethod
+    def fit(cls, x: np.ndarray) -> Scaler:
+        x = np.asarray(x, dtype=np.float64)
+        return cls(x.mean(axis=0), np.maximum(x.std(axis=0), _MIN_STD))
+
+    def transform(self, x: np.ndarray) -> np.ndarray:
+        return ((np.asarray(x, dtype=np.float64) - self.mean) / self.std).astype(np.float32)
+
+    def to_dict(self) -> dict[str, list[float]]:
+        return {"mean": self.mean.tolist(), "std": self.std.tolist()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scaler:
+        return cls(np.asarray(data["mean"], dtype=np.float64), np.asarray(data["std"], dtype=np.float64))
+
+
+@dataclass
+class Standardiser:
+    """Scalers of observations, actions and observation changes (fitted on offline data)."""
+
+    obs: Scaler
+    act: Scaler
+    delta: Scaler
+
+    @classmethod
+    def fit(cls, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray) -> Standardiser:
+        return cls(Scaler.fit(obs), Scaler.fit(act), Scaler.fit(nxt - obs))
+
+    def inputs(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
+        """(N, obs_dim + act_dim) float32 network input ``[o_std, a_std]``."""
+        return np.hstack([self.obs.transform(obs), self.act.transform(act)])
+
+    def target(self, obs: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+        """(N, obs_dim) float32 standardised change ``(o' - o - mu_d) / sd_d``."""
+        return self.delta.transform(np.asarray(nxt, dtype=np.float64) - obs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"obs": self.obs.to_dict(), "act": self.act.to_dict(), "delta": self.delta.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Standardiser:
+        return cls(*(Scaler.from_dict(data[k]) for k in ("obs", "act", "delta")))
+
+
+@dataclass
+class Transitions:
+    """Stacked transitions of several episodes, with episode boundaries.
+
+    Attributes:
+        obs, act, nxt: (N, obs_dim), (N, act_dim), (N, obs_dim) float64 raw arrays.
+        starts: (E + 1,) int offsets; episode e holds rows ``starts[e]:starts[e + 1]``.
+    """
+
+    obs: np.ndarray
+    act: np.ndarray
+    nxt: np.ndarray
+    starts: np.ndarray
+
+    @classmethod
+    def of(cls, episodes: Sequence[Episode]) -> Transitions:
+        parts = [ep.transitions() for ep in episodes]
+        lengths = [len(p[1]) for p in parts]
+        cat = [np.concatenate([p[i] for p in parts]).astype(np.float64) for i in range(3)]
+        return cls(*cat, starts=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64))
+
+    def __len__(self) -> int:
+        return len(self.act)
+
+    def episode_slices(self) -> list[slice]:
+        return [slice(int(a), int(b)) for a, b in zip(self.starts[:-1], self.starts[1:], strict=True)]
+
+    def split(self, values: np.ndarray) -> list[np.ndarray]:
+        """Cut a per-transition array (N, ...) into per-episode pieces."""
+        return [values[s] for s in self.episode_slices()]
+
+    def consecutive_pairs(self) -> np.ndarray:
+        """(P,) indices i such that transitions i and i + 1 belong to the same episode."""
+        last = np.zeros(len(self), dtype=bool)
+        last[self.starts[1:] - 1] = True
+        return np.flatnonzero(~last)

@@ -1,0 +1,366 @@
+"""The FSM world model: states are modes, each with a neural primitive and predicate tree.
+
+``FSM.step(state, obs, action) -> (next_obs, next_state)`` is batched in torch over many
+parallel rollouts: the primitive of each row's current state predicts ``next_obs``
+(``StackedMLP.forward_grouped``), then the predicate tree of the current state, read on the
+predicate features of the transition just made, picks the next state ("stay" is one of its
+classes).
+
+Predicate features (``features`` of the FSM, chosen at synthesis):
+    ``"transition"``: raw ``[o_t, a_t, o_{t+1}]``; thresholds read in the env's units.
+    ``"transition+errors"``: the same plus ``logratio[m] = log(1e-6 + e_m) - min_k log(1e-6 + e_k)``
+        with e_m the standardised squared error of primitive m on the transition just made (0
+        for the best primitive; a threshold on one feature then reads "primitive m explains the
+        last step within a factor exp(thr) of the best"). Along a real episode these say which
+        primitive explains the last step, as the active labelling does; inside an imagined
+        rollout the current state's primitive is exact by construction, so only the
+        observation thresholds can switch state there.
+
+Trees are evaluated without Python loops over nodes: every internal node of every state's tree
+is tested at once, ``s = 1 / 0`` for ``x[f] <= thr`` true / false, and with ``A`` the +1 (left)
+/ -1 (right) turns of each leaf's path, ``s @ A`` reaches the path's number of left turns exactly
+at the leaf reached; a per-state bias restricts the choice to the current state's tree, and one
+``addmm`` and one ``argmax`` pick the leaf. scikit-learn compares float32 features with float64
+thresholds; each threshold is replaced by the largest float32 not above it, which gives the same
+comparisons in float32, so the compiled trees agree with ``DecisionTreeClassifier.predict``.
+
+``to_json()`` gives states, transitions with each predicate as readable threshold rules, and the
+raw trees (from which ``FSM.from_json`` rebuilds the model exactly); ``to_dot`` and
+``format_fsm`` render that JSON.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from methods.swmpo.features import Standardiser
+from methods.swmpo.primitives import StackedMLP
+
+FEATURE_SETS = ("transition", "transition+errors")
+
+
+def feature_names(obs_dim: int, act_dim: int, features: str, n_modes: int) -> list[str]:
+    names = [f"obs[{i}]" for i in range(obs_dim)] + [f"act[{i}]" for i in range(act_dim)]
+    names += [f"next_obs[{i}]" for i in range(obs_dim)]
+    if features == "transition+errors":
+        names += [f"logratio[{m}]" for m in range(n_modes)]
+    return names
+
+
+def tree_to_dict(tree: Any, state_ids: np.ndarray) -> dict[str, Any]:
+    """A fitted sklearn ``DecisionTreeClassifier`` as plain lists; leaves carry the FSM state it predicts.
+
+    Args:
+        tree: the fitted classifier (its classes are FSM state ids).
+        state_ids: ``tree.classes_``.
+    """
+    t = tree.tree_
+    leaf = t.children_left == -1
+    nxt = np.where(leaf, np.asarray(state_ids)[t.value[:, 0, :].argmax(axis=1)], -1)
+    return simplify_tree({
+        "feature": np.where(leaf, -1, t.feature).astype(int).tolist(),
+        "threshold": np.where(leaf, 0.0, t.threshold).astype(float).tolist(),
+        "left": t.children_left.astype(int).tolist(),
+        "right": t.children_right.astype(int).tolist(),
+        "next_state": nxt.astype(int).tolist(),
+    })
+
+
+def simplify_tree(tree: dict[str, Any]) -> dict[str, Any]:
+    """Replace every split whose subtree predicts one state everywhere by a leaf.
+
+    CART keeps splits that purify class proportions without changing the predicted class;
+    for the FSM they are dead branches. Predictions are unchanged; nodes are renumbered depth
+    first.
+    """
+    def uniform(node: int) -> int | None:  # the one state a subtree predicts, else None
+        if tree["left"][node] == -1:
+            return tree["next_state"][node]
+        a, b = uniform(tree["left"][node]), uniform(tree["right"][node])
+        return a if a is not None and a == b else None
+
+    out: dict[str, list] = {"feature": [], "threshold": [], "left": [], "right": [], "next_state": []}
+
+    def copy(node: int) -> int:
+        idx = len(out["left"])
+        for key in out:
+            out[key].append(None)
+        only = uniform(node)
+        if tree["left"][node] == -1 or only is not None:
+            out["feature"][idx], out["threshold"][idx] = -1, 0.0
+            out["left"][idx] = out["right"][idx] = -1
+            out["next_state"][idx] = int(only if only is not None else tree["next_state"][node])
+            return idx
+        out["feature"][idx], out["threshold"][idx] = tree["feature"][node], tree["threshold"][node]
+        out["next_state"][idx] = -1
+        out["left"][idx] = copy(tree["left"][node])
+        out["right"][idx] = copy(tree["right"][node])
+        return idx
+
+    copy(0)
+    return out
+
+
+def constant_tree(state: int) -> dict[str, Any]:
+    """A one-leaf tree: always go to ``state``."""
+    return {"feature": [-1], "threshold": [0.0], "left": [-1], "right": [-1], "next_state": [int(state)]}
+
+
+def _float32_at_most(t: float) -> float:
+    """The largest float32 <= t: for float32 x, ``x <= t`` iff ``x <= _float32_at_most(t)``."""
+    t32 = np.float32(t)
+    if float(t32) > t:
+        t32 = np.nextafter(t32, np.float32(-np.inf))
+    return float(t32)
+
+
+def _leaf_paths(tree: dict[str, Any]) -> list[tuple[int, list[tuple[int, bool]]]]:
+    """(leaf node, [(internal node, went_left)]) for every leaf, depth first."""
+    out, stack = [], [(0, [])]
+    while stack:
+        node, path = stack.pop()
+        if tree["left"][node] == -1:
+            out.append((node, path))
+        else:
+            stack.append((tree["right"][node], [*path, (node, False)]))
+            stack.append((tree["left"][node], [*path, (node, True)]))
+    return sorted(out)
+
+
+def _rule(tree: dict[str, Any], path: list[tuple[int, bool]], names: list[str]) -> list[dict[str, Any]]:
+    """A leaf's path as a conjunction with the tightest bound per feature and direction."""
+    upper: dict[int, float] = {}
+    lower: dict[int, float] = {}
+    for node, went_left in path:
+        f, thr = tree["feature"][node], tree["threshold"][node]
+        if went_left:
+            upper[f] = min(upper.get(f, np.inf), thr)
+        else:
+            lower[f] = max(lower.get(f, -np.inf), thr)
+    conds = [{"feature": names[f], "op": ">", "threshold": v} for f, v in lower.items()]
+    conds += [{"feature": names[f], "op": "<=", "threshold": v} for f, v in upper.items()]
+    return sorted(conds, key=lambda c: (c["feature"], c["op"]))
+
+
+def rule_text(rules: list[list[dict[str, Any]]], digits: int = 3) -> str:
+    """Disjunction of conjunctions as text: ``a > 1 and b <= 2 or c > 3``; ``true`` if unconditional."""
+    parts = [" and ".join(f"{c['feature']} {c['op']} {c['threshold']:.{digits}g}" for c in conj) or "true"
+             for conj in rules]
+    return " or ".join(parts)
+
+
+class FSM:
+    """Neurosymbolic FSM: per-state primitives (a ``StackedMLP`` over all modes) and predicate trees.
+
+    Args:
+        primitives: the stacked per-mode forward models (state id = mode index).
+        standardiser: the scalers the primitives were trained with.
+        states: the FSM's state ids (modes present in the active variant), ascending.
+        trees: state id -> tree dict (``tree_to_dict`` / ``constant_tree``).
+        features: one of ``FEATURE_SETS``.
+        state_names: optional display names per state id.
+    """
+
+    def __init__(self, primitives: StackedMLP, standardiser: Standardiser, states: list[int],
+                 trees: dict[int, dict[str, Any]], features: str = "transition",
+                 state_names: dict[int, str] | None = None):
+        if features not in FEATURE_SETS:
+            raise ValueError(f"features must be one of {FEATURE_SETS}, got {features!r}")
+        self.primitives = primitives
+        self.standardiser = standardiser
+        self.states = sorted(int(s) for s in states)
+        self.trees = {int(s): trees[s] for s in self.states}
+        self.features = features
+        self.state_names = state_names or {s: f"mode {s}" for s in self.states}
+        self.obs_dim = primitives.n_out
+        self.act_dim = primitives.n_in - primitives.n_out
+        self.names = feature_names(self.obs_dim, self.act_dim, features, primitives.n_modes)
+        f32 = torch.float32
+        self._mu_o = torch.as_tensor(standardiser.obs.mean, dtype=f32)
+        self._sd_o = torch.as_tensor(standardiser.obs.std, dtype=f32)
+        self._mu_a = torch.as_tensor(standardiser.act.mean, dtype=f32)
+        self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
+        self._mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
+        self._sd_d = torch.as_tensor(standardiser.delta.std, dtype=f32)
+        self._compile()
+
+    def _compile(self) -> None:
+        """Stack every state's tree into node tests and leaf path-sign matrices."""
+        feats, thrs, leaf_state, leaf_next, rows = [], [], [], [], []
+        for s in self.states:
+            tree = self.trees[s]
+            offset = len(feats)
+            internal = [n for n in range(len(tree["left"])) if tree["left"][n] != -1]
+            index = {n: offset + i for i, n in enumerate(internal)}
+            feats += [tree["feature"][n] for n in internal]
+            thrs += [tree["threshold"][n] for n in internal]
+            for leaf, path in _leaf_paths(tree):
+                leaf_state.append(s)
+                leaf_next.append(tree["next_state"][leaf])
+                rows.append([(index[n], 1.0 if left else -1.0) for n, left in path])
+        signs = torch.zeros(len(feats), len(rows))
+        for i, row in enumerate(rows):
+            for j, v in row:
+                signs[j, i] = v
+        n_left = torch.tensor([float(sum(v > 0 for _, v in r)) for r in rows])
+        # bias[s, leaf] = -(left turns on the leaf's path) for the leaves of state s's tree and
+        # -1e4 elsewhere, so that bias[s] + tests @ signs is 0 exactly at the leaf reached.
+        bias = torch.full((max(self.states) + 1, len(rows)), -1e4)
+        for i, s in enumerate(leaf_state):
+            bias[s, i] = -n_left[i]
+        self._node_feature = torch.as_tensor(feats, dtype=torch.long)
+        self._node_threshold = torch.as_tensor([_float32_at_most(t) for t in thrs], dtype=torch.float32)
+        self._leaf_signs = signs
+        self._leaf_bias = bias
+        self._leaf_next_f = torch.as_tensor(leaf_next, dtype=torch.float32)
+
+    # -- the model -------------------------------------------------------------------------
+
+    def inputs(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim), (B, act_dim) -> (B, n_in) standardised primitive input."""
+        return torch.cat([(obs - self._mu_o) / self._sd_o, (action - self._mu_a) / self._sd_a], dim=-1)
+
+    @torch.no_grad()
+    def predicate_features(self, obs: torch.Tensor, action: torch.Tensor,
+                           next_obs: torch.Tensor) -> torch.Tensor:
+        """(B, n_features) float32 features the predicates read (see module doc)."""
+        parts = [obs, action, next_obs]
+        if self.features == "transition+errors":
+            target = (next_obs - obs - self._mu_d) / self._sd_d
+            pred = self.primitives.forward_all(self.inputs(obs, action))
+            logerr = torch.log(((pred - target) ** 2).mean(dim=-1).T + 1e-6)
+            parts.append(logerr - logerr.min(dim=1, keepdim=True).values)
+        return torch.cat(parts, dim=-1).float()
+
+    @torch.no_grad()
+    def next_state(self, state: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
+        """(B,) long current states (each one of ``states``), (B, n_features) -> (B,) long next states."""
+        tests = (feats.index_select(1, self._node_feature) <= self._node_threshold).float()
+        # tests @ signs = satisfied left turns - violated right turns on each leaf's path; it
+        # equals the path's number of left turns only at the leaf reached.
+        score = torch.addmm(self._leaf_bias.index_select(0, state), tests, self._leaf_signs)
+        # Exactly one leaf per row scores 0 (all others <= -1): a product picks its target.
+        return ((score > -0.5).float() @ self._leaf_next_f).long()
+
+    @torch.no_grad()
+    def step(self, state: torch.Tensor, obs: torch.Tensor,
+             action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One batched model step.
+
+        Args:
+            state: (B,) long current FSM states.
+            obs: (B, obs_dim) float32 observations.
+            action: (B, act_dim) float32 actions.
+        Returns:
+            next_obs (B, obs_dim) float32 and next_state (B,) long.
+        """
+        delta = self.primitives.forward_grouped(self.inputs(obs, action), state)
+        next_obs = obs + delta * self._sd_d + self._mu_d
+        return next_obs, self.next_state(state, self.predicate_features(obs, action, next_obs))
+
+    @torch.no_grad()
+    def errors(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """(B, M) standardised squared error of every primitive on real transitions."""
+        target = (next_obs - obs - self._mu_d) / self._sd_d
+        return ((self.primitives.forward_all(self.inputs(obs, action)) - target) ** 2).mean(dim=-1).T
+
+    @torch.no_grad()
+    def track(self, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """Run the FSM along one real episode (T transitions) and return the (T,) active states.
+
+        The initial state is the FSM state whose primitive best explains the first transition;
+        afterwards the state only changes through the predicates, read on the real transitions.
+        """
+        o, a, n = (torch.as_tensor(np.asarray(v), dtype=torch.float32) for v in (obs, action, next_obs))
+        if len(a) == 0:
+            return np.zeros(0, dtype=np.int64)
+        feats = self.predicate_features(o, a, n)
+        states = torch.as_tensor(self.states, dtype=torch.long)
+        first = self.errors(o[:1], a[:1], n[:1])[0, states]
+        # Next state from every state at every step at once, then a cheap walk along time.
+        table = torch.stack([self.next_state(torch.full((len(a),), s, dtype=torch.long), feats)
+                             for s in self.states], dim=1).numpy()
+        col = {s: i for i, s in enumerate(self.states)}
+        out = np.empty(len(a), dtype=np.int64)
+        s = int(states[int(torch.argmin(first))])
+        for t in range(len(a)):
+            out[t] = s
+            s = int(table[t, col[s]])
+        return out
+
+    # -- export ----------------------------------------------------------------------------
+
+    def n_tree_nodes(self) -> int:
+        return int(sum(len(t["left"]) for t in self.trees.values()))
+
+    def to_json(self) -> dict[str, Any]:
+        """States, transitions with readable predicates, and the raw trees (JSON-serialisable)."""
+        transitions = []
+        for s in self.states:
+            tree = self.trees[s]
+            by_target: dict[int, list[list[dict[str, Any]]]] = {}
+            for leaf, path in _leaf_paths(tree):
+                target = tree["next_state"][leaf]
+                if target != s:
+                    by_target.setdefault(target, []).append(_rule(tree, path, self.names))
+            for target, rules in sorted(by_target.items()):
+                transitions.append({"source": s, "target": int(target), "rules": rules,
+                                    "text": rule_text(rules)})
+        return {
+            "states": self.states,
+            "state_names": {str(s): self.state_names[s] for s in self.states},
+            "initial": "the state whose primitive best explains the first transition",
+            "features": self.features,
+            "feature_names": self.names,
+            "transitions": transitions,
+            "trees": {str(s): self.trees[s] for s in self.states},
+            "n_states": len(self.states),
+            "n_transitions": len(transitions),
+            "n_tree_nodes": self.n_tree_nodes(),
+        }
+
+    @classmethod
+    def from_json(cls, fsm_json: dict[str, Any], primitives: StackedMLP, standardiser: Standardiser) -> FSM:
+        return cls(primitives, standardiser, fsm_json["states"],
+                   {int(k): v for k, v in fsm_json["trees"].items()}, fsm_json["features"],
+                   {int(k): v for k, v in fsm_json["state_names"].items()})
+
+    def to_dot(self) -> str:
+        return to_dot(self.to_json())
+
+
+def _dot_escape(text: str) -> str:
+    return text.replace("\\", "\\\\").replace('"', '\\"')
+
+
+def to_dot(fsm_json: dict[str, Any]) -> str:
+    """Graphviz DOT of an FSM's JSON: one node per state, one edge per transition with its rule."""
+    lines = ["digraph fsm {", "  rankdir=LR;", "  node [shape=circle];",
+             '  init [shape=box, style=dashed, label="start: best primitive on the first transition"];']
+    names = fsm_json.get("state_names", {})
+    for s in fsm_json["states"]:
+        lines.append(f'  s{s} [label="{_dot_escape(names.get(str(s), f"mode {s}"))}"];')
+    lines += [f"  init -> s{s} [style=dashed];" for s in fsm_json["states"]]
+    for tr in fsm_json["transitions"]:
+        label = "\\nor ".join(_dot_escape(rule_text([conj])) for conj in tr["rules"])
+        lines.append(f'  s{tr["source"]} -> s{tr["target"]} [label="{label}"];')
+    lines.append("}")
+    return "\n".join(lines)
+
+
+def format_fsm(fsm_json: dict[str, Any]) -> str:
+    """Readable text of an FSM's JSON (what ``bench show`` prints for a SWMPO run)."""
+    names = fsm_json.get("state_names", {})
+    head = (f"FSM: {fsm_json['n_states']} states, {fsm_json['n_transitions']} transitions, "
+            f"{fsm_json['n_tree_nodes']} tree nodes; predicates read {fsm_json['features']} features")
+    lines = [head, "initial: " + fsm_json.get("initial", "")]
+    lines.append("states: " + ", ".join(f"{s} ({names.get(str(s), '')})" for s in fsm_json["states"]))
+    for tr in fsm_json["transitions"]:
+        lines.append(f"  {tr['source']} -> {tr['target']} when")
+        lines += [f"      {rule_text([conj])}" for conj in tr["rules"]]
+    if not fsm_json["transitions"]:
+        lines.append("  (no transitions: the FSM stays in its initial state)")
+    return "\n".join(lines)

@@ -1,0 +1,318 @@
+"""The ``swmpo`` suite method: the five stages of SWMPO's structure learning, top to bottom.
+
+``fit(dataset)``:
+    1. ``mode_inference``: Eq. 1 on all offline transitions -> soft mode z per transition.
+    2. ``partition``: k-means on z -> a mode per offline transition. z read from transition
+       t - 1 labels transition t (the paper's ``m(o_{t-1}, a_{t-1}, o_t) = m_t``); the first
+       transition of an episode copies the second's label.
+    3. ``primitives``: one stacked network of per-mode forward models trained on the partition,
+       then ``refine_rounds`` rounds of hard EM (choice, not in the paper): relabel every offline
+       transition by its best primitive and continue training on the new labels. On PointMass
+       k-means on z matched the true modes on 73% of transitions and three rounds raised the
+       primitives' labelling to 94%; the rounds relabel without pruning because pruning inside
+       the loop erased toy-switching's genuinely short visits and the loop then drifted.
+    4. ``pruning``: eps (given, or derived from the errors between primitives) and the
+       pruned offline partition, reported in ``run_info``.
+    5. ``synthesis``: on ``dataset.active`` (the protocol's unlabelled active-variant budget; the
+       offline episodes if it is empty), best-primitive labels, pruned, become the FSM's states
+       and the targets of its predicate trees.
+
+``predict_modes(episode)`` runs the FSM along the real episode (``fsm.FSM.track``). Fitting and
+prediction run torch and BLAS on one thread; with a fixed ``seed`` the predictions are
+reproducible.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from threadpoolctl import threadpool_limits
+
+from bench.episode import Episode, ModeDataset
+from methods.base import ModeMethod
+from methods.swmpo.features import Standardiser, Transitions
+from methods.swmpo.fsm import FSM, constant_tree, format_fsm
+from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
+from methods.swmpo.partition import choose_n_modes, kmeans_modes
+from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
+from methods.swmpo.pruning import default_eps, prune_labels
+from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives
+
+_NO_DATA = 1e12
+
+
+@contextlib.contextmanager
+def _single_thread() -> Iterator[None]:
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        with threadpool_limits(1):
+            yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+class SWMPO(ModeMethod):
+    """Structured world model: soft modes, k-means, neural primitives, pruning, FSM synthesis.
+
+    Args:
+        n_modes: number of modes k; None: the dataset's true count; ``"auto"``: the k in
+            ``auto_candidates`` of best silhouette on z.
+        z_dim: soft-mode dimensions.
+        eq1_width, eq1_depth: hidden width / layers of the Eq. 1 encoder and predictor.
+        eq1_predictor: ``"linear"`` (z-conditioned affine) or ``"mlp"``.
+        beta: weight of the KL regulariser on z (standardised-MSE units).
+        eq1_epochs: Eq. 1 budget in passes over the offline transition pairs.
+        primitive_width, primitive_depth: hidden width / layers of each primitive.
+        primitive_epochs: budget of the primitives on the k-means partition, in passes over the
+            offline transitions (each step draws ``batch_size`` rows per mode).
+        refine_rounds, refine_epochs: hard-EM rounds after that, and the budget of each.
+        min_steps, max_steps: every training budget is ``epochs * N / rows per step`` Adam
+            steps clipped to [min_steps, max_steps], so fit time stays bounded on big datasets
+            and tiny (smoke) datasets still get enough steps.
+        batch_size, lr: minibatch size (per mode for primitives) and Adam learning rate.
+        eps: pruning tolerance; None: ``pruning.default_eps`` of the primitives' offline errors.
+        eps_quantile: the quantile ``pruning.default_eps`` uses.
+        prune_max_len: only segments this short are pruned; None: any length.
+        predicate_features: ``"transition"`` or ``"transition+errors"`` (``fsm`` module doc).
+        tree_max_depth, tree_min_samples_leaf: CART limits of the predicate trees.
+        counterfactual_weight: weight of other states' transitions in a state's tree
+            (``synthesis`` module doc; 0 is the paper's in-state rows only).
+        auto_candidates: the k tried by ``n_modes="auto"``.
+        seed: seeds every stage.
+    """
+
+    def __init__(
+        self,
+        n_modes: int | str | None = None,
+        z_dim: int = 2,
+        eq1_width: int = 128,
+        eq1_depth: int = 2,
+        eq1_predictor: str = "linear",
+        beta: float = 1e-3,
+        eq1_epochs: float = 60.0,
+        primitive_width: int = 128,
+        primitive_depth: int = 2,
+        primitive_epochs: float = 40.0,
+        refine_rounds: int = 3,
+        refine_epochs: float = 15.0,
+        min_steps: int = 300,
+        max_steps: int = 3000,
+        batch_size: int = 256,
+        lr: float = 1e-3,
+        eps: float | None = None,
+        eps_quantile: float = 0.05,
+        prune_max_len: int | None = None,
+        predicate_features: str = "transition+errors",
+        tree_max_depth: int | None = 4,
+        tree_min_samples_leaf: int = 10,
+        counterfactual_weight: float = 0.3,
+        auto_candidates: tuple[int, ...] = (2, 3, 4, 5, 6),
+        seed: int = 0,
+    ):
+        self.n_modes = n_modes
+        self.z_dim = z_dim
+        self.eq1_width = eq1_width
+        self.eq1_depth = eq1_depth
+        self.eq1_predictor = eq1_predictor
+        self.beta = beta
+        self.eq1_epochs = eq1_epochs
+        self.primitive_width = primitive_width
+        self.primitive_depth = primitive_depth
+        self.primitive_epochs = primitive_epochs
+        self.refine_rounds = refine_rounds
+        self.refine_epochs = refine_epochs
+        self.min_steps = min_steps
+        self.max_steps = max_steps
+        self.batch_size = batch_size
+        self.lr = lr
+        self.eps = eps
+        self.eps_quantile = eps_quantile
+        self.prune_max_len = prune_max_len
+        self.predicate_features = predicate_features
+        self.tree_max_depth = tree_max_depth
+        self.tree_min_samples_leaf = tree_min_samples_leaf
+        self.counterfactual_weight = counterfactual_weight
+        self.auto_candidates = auto_candidates
+        self.seed = seed
+
+    # -- fitting ---------------------------------------------------------------------------
+
+    def _steps(self, epochs: float, n_rows: int, n_modes: int) -> int:
+        """Adam steps for ``epochs`` passes over ``n_rows`` rows at ``batch_size * n_modes`` a step."""
+        steps = int(np.ceil(epochs * n_rows / (self.batch_size * n_modes)))
+        return int(np.clip(steps, self.min_steps, self.max_steps))
+
+    def fit(self, dataset: ModeDataset) -> SWMPO:
+        with _single_thread():
+            return self._fit(dataset)
+
+    def _fit(self, dataset: ModeDataset) -> SWMPO:
+        times: dict[str, float] = {}
+        clock = time.perf_counter()
+
+        def lap(stage: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            times[stage] = round(now - clock, 3)
+            clock = now
+
+        off = Transitions.of(dataset.offline)
+        std = Standardiser.fit(off.obs, off.act, off.nxt)
+        x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
+        enc = encoder_inputs(std.obs.transform(off.obs), std.act.transform(off.act), y)
+        pairs = off.consecutive_pairs()
+
+        # 1. Eq. 1
+        eq1 = train_mode_inference(enc, x, y, pairs, z_dim=self.z_dim, width=self.eq1_width,
+                                   depth=self.eq1_depth, beta=self.beta, predictor=self.eq1_predictor,
+                                   steps=self._steps(self.eq1_epochs, len(pairs), 1),
+                                   batch_size=self.batch_size, lr=self.lr, seed=self.seed)
+        z = soft_modes(eq1.model, enc)[pairs]
+        lap("mode_inference")
+
+        # 2. k-means: z of transition t - 1 labels transition t
+        auto_scores = None
+        if self.n_modes == "auto":
+            k, auto_scores = choose_n_modes(z, self.auto_candidates, self.seed)
+        else:
+            k = self._resolved_n_modes(dataset)
+        cluster, _ = kmeans_modes(z, k, self.seed)
+        labels = np.zeros(len(off), dtype=np.int64)
+        labels[pairs + 1] = cluster
+        firsts = off.starts[:-1]
+        labels[firsts] = labels[np.minimum(firsts + 1, off.starts[1:] - 1)]
+        kmeans_labels = labels.copy()
+        lap("partition")
+
+        # 3. primitives, then hard-EM refinement
+        net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
+                               self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr,
+                               self.seed)
+        errors = transition_errors(net, x, y)
+        for r in range(self.refine_rounds):
+            labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
+            net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
+                                   batch_size=self.batch_size,
+                                   lr=self.lr, seed=self.seed + 1 + r, net=net)
+            errors = transition_errors(net, x, y)
+        if self.refine_rounds:
+            labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
+        lap("primitives")
+
+        # 4. pruning
+        present = np.bincount(labels, minlength=k) > 0
+        errors = np.where(present[None, :], errors, _NO_DATA)  # a primitive without data never wins
+        emat = error_matrix(errors, labels, k)
+        eps = float(self.eps) if self.eps is not None else default_eps(errors[:, present], self.eps_quantile)
+        pruned = np.concatenate([prune_labels(lab, err, eps, self.prune_max_len)
+                                 for lab, err in zip(off.split(labels), off.split(errors), strict=True)])
+        lap("pruning")
+
+        # 5. synthesis on the active budget
+        act_eps = dataset.active or dataset.offline
+        act = Transitions.of(act_eps)
+        act_err = transition_errors(net, std.inputs(act.obs, act.act), std.target(act.obs, act.nxt))
+        act_err = np.where(present[None, :], act_err, _NO_DATA)
+        act_labels = active_labels(act.split(act_err), eps, present, self.prune_max_len)
+        fsm0 = FSM(net, std, list(range(k)), {s: constant_tree(s) for s in range(k)}, self.predicate_features)
+        with torch.no_grad():
+            feats = fsm0.predicate_features(*(torch.as_tensor(a, dtype=torch.float32)
+                                              for a in (act.obs, act.act, act.nxt))).numpy()
+        trees = fit_predicates(act.split(feats), act_labels, self.tree_max_depth, self.tree_min_samples_leaf,
+                               self.counterfactual_weight, self.seed)
+        self.fsm_ = FSM(net, std, sorted(trees), trees, self.predicate_features)
+        lap("synthesis")
+
+        self.n_modes_ = k
+        self.eps_ = eps
+        self.fit_times_ = times
+        self.error_matrix_ = emat
+        self.info_ = {
+            "n_modes": k,
+            "auto_silhouette": auto_scores,
+            "eps": eps,
+            "eps_source": "given" if self.eps is not None else
+            f"sqrt(q{self.eps_quantile:g}(runner-up / best primitive error)) - 1",
+            "n_offline_transitions": len(off),
+            "train_steps": {"eq1": self._steps(self.eq1_epochs, len(pairs), 1),
+                            "primitives": self._steps(self.primitive_epochs, len(off), k),
+                            "refine_per_round": self._steps(self.refine_epochs, len(off), k)},
+            "n_active_episodes": len(dataset.active),
+            "n_active_transitions": len(act),
+            "eq1": {"initial_mse": eq1.initial_mse, "final_mse": eq1.final_mse, "prior_mse": eq1.prior_mse},
+            "kmeans_sizes": np.bincount(kmeans_labels, minlength=k).tolist(),
+            "mode_sizes": np.bincount(pruned, minlength=k).tolist(),
+            "kmeans_agreement_with_final": float(np.mean(kmeans_labels == pruned)),
+            "primitive_errors": [None if np.isnan(v) else float(v) for v in np.diag(emat)],
+            "error_matrix": [[None if np.isnan(v) else float(v) for v in row] for row in emat],
+            "active_mode_sizes": np.bincount(np.concatenate(act_labels), minlength=k).tolist(),
+        }
+        return self
+
+    # -- prediction ------------------------------------------------------------------------
+
+    def predict_modes(self, episode: Episode) -> np.ndarray:
+        obs, act, nxt = episode.transitions()
+        with _single_thread():
+            return self.fsm_.track(obs, act, nxt)
+
+    def run_info(self) -> dict[str, Any]:
+        fsm_json = self.fsm_.to_json()
+        return {
+            **self.info_,
+            "fsm_size": {k: fsm_json[k] for k in ("n_states", "n_transitions", "n_tree_nodes")},
+            "fit_times_s": dict(self.fit_times_),
+            "fsm": fsm_json,
+        }
+
+    @staticmethod
+    def describe_run(info: dict[str, Any]) -> str:
+        """Text for ``bench show``: the FSM, its size, eps, primitive errors and stage times."""
+        lines = []
+        if "fsm" in info:
+            lines.append(format_fsm(info["fsm"]))
+        for key in ("eps", "primitive_errors", "fit_times_s"):
+            if key in info:
+                lines.append(f"{key}: {info[key]}")
+        return "\n".join(lines)
+
+    # -- persistence -----------------------------------------------------------------------
+
+    def save(self, path: str | Path) -> None:
+        """Write the fitted model to one file (``torch.save`` of tensors and plain containers)."""
+        net = self.fsm_.primitives
+        torch.save({
+            "params": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.get_params().items()},
+            "primitives_shape": [net.n_modes, net.n_in, net.n_out, net.width, net.depth],
+            "primitives": net.state_dict(),
+            "standardiser": self.fsm_.standardiser.to_dict(),
+            "fsm": self.fsm_.to_json(),
+            "info": self.info_,
+            "fit_times": self.fit_times_,
+            "error_matrix": self.error_matrix_.tolist(),
+            "eps": self.eps_,
+        }, path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SWMPO:
+        blob = torch.load(path, weights_only=True)
+        params = dict(blob["params"])
+        params["auto_candidates"] = tuple(params["auto_candidates"])
+        model = cls(**params)
+        net = StackedMLP(*blob["primitives_shape"])
+        net.load_state_dict(blob["primitives"])
+        net.eval()
+        model.fsm_ = FSM.from_json(blob["fsm"], net, Standardiser.from_dict(blob["standardiser"]))
+        model.n_modes_ = int(blob["primitives_shape"][0])
+        model.eps_ = float(blob["eps"])
+        model.info_ = blob["info"]
+        model.fit_times_ = blob["fit_times"]
+        model.error_matrix_ = np.asarray(blob["error_matrix"], dtype=np.float64)
+        return model

@@ -1,0 +1,215 @@
+"""SWMPO's stages on systems where the answer is known (toy-switching and hand-made sequences)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from sklearn.tree import DecisionTreeClassifier
+
+from bench.episode import ModeDataset
+from bench.metrics import apply_mapping, match_labels
+from bench.rollout import rollout
+from methods.swmpo import SWMPO, format_fsm, to_dot
+from methods.swmpo.features import Scaler, Standardiser, Transitions
+from methods.swmpo.fsm import FSM, constant_tree, tree_to_dict
+from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
+from methods.swmpo.partition import kmeans_modes
+from methods.swmpo.primitives import StackedMLP
+from methods.swmpo.pruning import default_eps, prune_labels, segments
+from methods.swmpo.synthesis import fit_predicates
+
+torch.set_num_threads(1)
+
+TINY = {"eq1_epochs": 30.0, "primitive_epochs": 30.0, "refine_epochs": 10.0,
+        "min_steps": 150, "max_steps": 600}
+
+
+def matched_accuracy(true: np.ndarray, pred: np.ndarray) -> float:
+    return float(np.mean(apply_mapping(pred, match_labels(true, pred)) == true))
+
+
+@pytest.fixture(scope="module")
+def toy_offline():
+    layout0 = rollout("toy-switching", "layout-0", 6, 200, 0)
+    return [*layout0, *rollout("toy-switching", "layout-1", 6, 200, 1000)]
+
+
+@pytest.fixture(scope="module")
+def toy_dataset(toy_offline):
+    active = rollout("toy-switching", "active-100", 3, 200, 5000)
+    return ModeDataset(offline=[e.without_labels() for e in toy_offline],
+                       active=[e.without_labels() for e in active], n_modes=2, env_id="toy-switching")
+
+
+@pytest.fixture(scope="module")
+def toy_test():
+    return rollout("toy-switching", "active-100", 4, 200, 9000)
+
+
+@pytest.fixture(scope="module")
+def fitted(toy_dataset):
+    return SWMPO(seed=0, **TINY).fit(toy_dataset)
+
+
+def test_eq1_lowers_error_and_kmeans_on_z_recovers_toy_modes(toy_offline):
+    tr = Transitions.of(toy_offline)
+    std = Standardiser.fit(tr.obs, tr.act, tr.nxt)
+    x, y = std.inputs(tr.obs, tr.act), std.target(tr.obs, tr.nxt)
+    enc = encoder_inputs(std.obs.transform(tr.obs), std.act.transform(tr.act), y)
+    pairs = tr.consecutive_pairs()
+    res = train_mode_inference(enc, x, y, pairs, steps=1000, seed=0)
+    assert res.final_mse < 0.1 * res.initial_mse
+    assert res.final_mse < 0.5 * res.prior_mse  # z carries the regime
+    labels, _ = kmeans_modes(soft_modes(res.model, enc)[pairs], 2, seed=0)
+    true = np.concatenate([e.transition_modes for e in toy_offline])
+    assert matched_accuracy(true[pairs + 1], labels) >= 0.9  # z from transition t-1 labels t
+
+
+def test_pruning_removes_a_one_step_switch_and_keeps_a_long_segment():
+    rng = np.random.default_rng(0)
+    true = np.array([0] * 30 + [1] * 30)
+    errors = np.where(np.eye(2, dtype=bool)[true], 0.01, 1.0) * rng.uniform(0.5, 1.5, (60, 2))
+    labels = true.copy()
+    labels[10] = 1  # spurious: primitive 1 only marginally better there
+    errors[10] = [0.012, 0.010]
+    pruned = prune_labels(labels, errors, eps=0.5)
+    assert pruned[10] == 0
+    np.testing.assert_array_equal(pruned, true)
+    # A short segment that the neighbours explain badly is genuine and stays.
+    labels2 = true.copy()
+    labels2[10:12] = 1
+    errors2 = errors.copy()
+    errors2[10:12] = [1.0, 0.01]
+    np.testing.assert_array_equal(prune_labels(labels2, errors2, eps=0.5)[10:12], [1, 1])
+    # With eps = 0 the marginal switch is not explained "within tolerance" and stays too.
+    assert prune_labels(labels, errors, eps=0.0)[10] == 1
+    assert segments(np.array([0, 0, 1, 0])) == [(0, 2, 0), (2, 3, 1), (3, 4, 0)]
+
+
+def test_default_eps_is_the_midpoint_of_the_lower_error_ratio():
+    rng = np.random.default_rng(1)
+    best = rng.uniform(0.5, 1.5, 1000)
+    errors = np.stack([best, 9.0 * best], axis=1)  # the runner-up is always 9x worse
+    assert default_eps(errors) == pytest.approx(2.0)
+
+
+def _toy_fsm(trees: dict[int, dict], features: str = "transition") -> FSM:
+    torch.manual_seed(0)
+    std = Standardiser(Scaler(np.zeros(1), np.ones(1)), Scaler(np.zeros(1), np.ones(1)),
+                       Scaler(np.zeros(1), np.ones(1)))
+    return FSM(StackedMLP(2, 2, 1, 8, 1), std, sorted(trees), trees, features)
+
+
+def test_predicate_tree_reproduces_a_known_threshold_rule():
+    # A hysteresis switch on a 1-D AR(1) walk: 0 -> 1 when x' > 0.5, 1 -> 0 when x' < -0.5.
+    def simulate(seed: int, n: int = 3000):
+        rng = np.random.default_rng(seed)
+        x = np.zeros(n + 1)
+        for t in range(n):
+            x[t + 1] = 0.9 * x[t] + rng.normal(0, 0.4)
+        labels = np.zeros(n, dtype=np.int64)
+        for t in range(1, n):
+            prev = labels[t - 1]
+            labels[t] = 1 if (prev == 0 and x[t] > 0.5) else 0 if (prev == 1 and x[t] < -0.5) else prev
+        act = rng.uniform(-1, 1, (n, 1))
+        return x[:-1, None], act, x[1:, None], labels
+
+    obs, act, nxt, labels = simulate(0)
+    feats = np.hstack([obs, act, nxt]).astype(np.float32)
+    trees = fit_predicates([feats], [labels], max_depth=3, seed=0)
+    fsm = _toy_fsm(trees)
+    rules = {(t["source"], t["target"]): t["rules"] for t in fsm.to_json()["transitions"]}
+    assert set(rules) == {(0, 1), (1, 0)}
+    (up,), (down,) = rules[(0, 1)], rules[(1, 0)]
+    assert [c["feature"] for c in up] == ["next_obs[0]"] and up[0]["op"] == ">"
+    assert [c["feature"] for c in down] == ["next_obs[0]"] and down[0]["op"] == "<="
+    assert abs(up[0]["threshold"] - 0.5) < 0.05 and abs(down[0]["threshold"] + 0.5) < 0.05
+    # On a fresh walk the FSM follows the rule once the first switch has fixed its state.
+    obs, act, nxt, labels = simulate(1)
+    tracked = fsm.track(obs, act, nxt)
+    first = int(np.argmax(np.abs(nxt[:, 0]) > 0.55)) + 1
+    assert np.mean(tracked[first:] == labels[first:]) >= 0.99
+
+
+def test_compiled_trees_agree_with_sklearn():
+    rng = np.random.default_rng(2)
+    feats = rng.normal(size=(500, 3)).astype(np.float32)
+    target = (feats[:, 0] + 0.5 * feats[:, 2] > 0).astype(np.int64)
+    tree = DecisionTreeClassifier(max_depth=5, random_state=0).fit(feats, target)
+    fsm = _toy_fsm({0: tree_to_dict(tree, tree.classes_), 1: constant_tree(1)})
+    got = fsm.next_state(torch.zeros(500, dtype=torch.long), torch.as_tensor(feats)).numpy()
+    np.testing.assert_array_equal(got, tree.predict(feats))
+    assert (fsm.next_state(torch.ones(500, dtype=torch.long), torch.as_tensor(feats)) == 1).all()
+
+
+def test_stacked_primitives_grouped_equals_each_own_network():
+    torch.manual_seed(0)
+    net = StackedMLP(3, 4, 2, 16, 2)
+    x = torch.randn(50, 4)
+    mode = torch.randint(0, 3, (50,))
+    every = net.forward_all(x)
+    torch.testing.assert_close(net.forward_grouped(x, mode), every[mode, torch.arange(50)])
+
+
+def test_fit_identifies_toy_modes_and_run_info(fitted, toy_test):
+    true = np.concatenate([e.transition_modes for e in toy_test])
+    pred = np.concatenate([fitted.predict_modes(e.without_labels()) for e in toy_test])
+    assert pred.shape == true.shape
+    assert matched_accuracy(true, pred) >= 0.9
+    info = json.loads(json.dumps(fitted.run_info()))
+    assert info["fsm_size"]["n_states"] == 2 and info["fsm_size"]["n_transitions"] >= 2
+    assert info["fsm_size"]["n_tree_nodes"] >= 4
+    assert len(info["primitive_errors"]) == 2 and info["eps"] >= 0
+    assert set(info["fit_times_s"]) == {"mode_inference", "partition", "primitives", "pruning", "synthesis"}
+    text = format_fsm(info["fsm"])
+    assert "0 -> 1 when" in text and "1 -> 0 when" in text
+    dot = to_dot(info["fsm"])
+    assert dot.startswith("digraph fsm {") and "s0 -> s1" in dot and "s1 -> s0" in dot
+    assert "0 -> 1" in SWMPO.describe_run(info)
+
+
+def test_save_load_round_trip(fitted, toy_test, tmp_path):
+    path = tmp_path / "swmpo.pt"
+    fitted.save(path)
+    loaded = SWMPO.load(path)
+    assert loaded.get_params() == fitted.get_params()
+    for ep in toy_test:
+        np.testing.assert_array_equal(loaded.predict_modes(ep), fitted.predict_modes(ep))
+    assert loaded.run_info()["fsm"] == fitted.run_info()["fsm"]
+
+
+def test_same_seed_same_predictions(fitted, toy_dataset, toy_test):
+    again = SWMPO(seed=0, **TINY).fit(toy_dataset)
+    for ep in toy_test:
+        np.testing.assert_array_equal(again.predict_modes(ep), fitted.predict_modes(ep))
+
+
+@pytest.mark.parametrize("features", ["transition", "transition+errors"])
+def test_batched_step_equals_per_sample_loop(fitted, features):
+    base = fitted.fsm_
+    trees = base.trees
+    if features != base.features:  # trees over this feature set's columns
+        rng = np.random.default_rng(3)
+        n_feats = len(FSM(base.primitives, base.standardiser, base.states, base.trees, features).names)
+        trees = {}
+        for s in base.states:
+            x = rng.normal(size=(300, n_feats)).astype(np.float32)
+            tree = DecisionTreeClassifier(max_depth=3, random_state=0).fit(x, (x[:, -1] > 0).astype(int))
+            trees[s] = tree_to_dict(tree, tree.classes_)
+    fsm = FSM(base.primitives, base.standardiser, base.states, trees, features)
+    g = torch.Generator().manual_seed(0)
+    state = torch.randint(0, 2, (64,), generator=g)
+    obs = torch.randn(64, 2, generator=g)
+    act = torch.rand(64, 1, generator=g) * 2 - 1
+    next_obs, next_state = fsm.step(state, obs, act)
+    for i in range(64):
+        o1, s1 = fsm.step(state[i : i + 1], obs[i : i + 1], act[i : i + 1])
+        torch.testing.assert_close(o1[0], next_obs[i], rtol=1e-5, atol=1e-5)
+        assert int(s1[0]) == int(next_state[i])
+    # The primitive of each row's own state made its prediction.
+    expected = obs + base.primitives.forward_all(fsm.inputs(obs, act))[state, torch.arange(64)] \
+        * fsm._sd_d + fsm._mu_d
+    torch.testing.assert_close(next_obs, expected, rtol=1e-5, atol=1e-5)
