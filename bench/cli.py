@@ -1,4 +1,4 @@
-"""``bench``: list, collect, run, leaderboard, show.
+"""``bench``: list, collect, diagnose, run, leaderboard, show.
 
 Bad input prints one line on stderr and exits 2, before anything is written.
 """
@@ -127,6 +127,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    from bench import diagnostics, protocol
+    from bench.rollout import make_env
+    from envs import ENVS
+
+    _check_profile(args.profile)
+    specs = [ENVS.spec(e) for e in args.env]
+    for spec in specs:
+        params = protocol.protocol_params(spec.id, args.profile, args.seed)
+        groups = protocol.data_requests(spec.id, params)
+        offline = [ep for r in groups["offline"] for ep in protocol.load(r)]
+        active = [ep for r in groups["test"] for ep in protocol.load(r)]
+        ident = diagnostics.identifiability(offline, active)
+        env = make_env(spec.id, spec.active_variant[0])
+        dims = diagnostics.dynamics_dims(env)
+        env.close()
+        print(f"{spec.id}: identifiability {ident['accuracy']:.3f} (forest {ident['forest']:.3f}, "
+              f"qda {ident['qda']:.3f}; majority share {ident['majority_share']:.3f}; "
+              f"{sum(len(e) for e in offline)} offline, {sum(len(e) for e in active)} active transitions)")
+        for m, row in diagnostics.distinctness(offline, active, dims).items():
+            others = ", ".join(f"{spec.mode_names[k]} {v:.3f}" for k, v in row.items() if k != m)
+            print(f"  {spec.mode_names[m]:<10} own model {row[m]:.3f}; others: {others}")
+    return 0
+
+
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from bench.leaderboard import mode_id_table, write_mode_id
 
@@ -178,6 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", default="quick")
     seeds(p)
     p.set_defaults(func=cmd_collect)
+
+    p = sub.add_parser("diagnose", help="identifiability and distinctness of an env's modes")
+    p.add_argument("--env", action="append", required=True)
+    p.add_argument("--profile", default="quick")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_diagnose)
 
     p = sub.add_parser("run", help="run a method x env x seed matrix")
     p.add_argument("--method", action="append", required=True)

@@ -7,14 +7,10 @@ import functools
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from sklearn.discriminant_analysis import QuadraticDiscriminantAnalysis
-from sklearn.ensemble import RandomForestClassifier, RandomForestRegressor
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+from bench import diagnostics
 from bench.data import mode_shares
-from bench.episode import transition_features
 from bench.rollout import make_env, rollout
 from envs import ENVS
 
@@ -101,20 +97,10 @@ def test_behaviour_policy_visits_every_mode(spec):
 @pytest.mark.parametrize("spec", SPECS, ids=ids)
 def test_modes_identifiable_from_single_transitions(spec):
     """A supervised classifier on [o, a, o' - o] from the offline variants labels the held-out
-    active variant: >= 0.9 and well above the majority share. The better of a random forest and
-    QDA counts: modes that differ in linear dynamics differ in the class-conditional covariance of
-    (o, a, o' - o), which QDA models exactly and axis-aligned forest splits approximate poorly
-    (on pointmass a forest reached 0.80, QDA 0.99); forests suit nonlinear, contact-rich modes."""
-    offline, active = _offline(spec.id), _active(spec.id)
-    x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
-    xt, yt = transition_features(active), np.concatenate([e.transition_modes for e in active])
-    classifiers = [
-        make_pipeline(StandardScaler(), QuadraticDiscriminantAnalysis(reg_param=1e-3)),
-        RandomForestClassifier(n_estimators=100, min_samples_leaf=2, n_jobs=1, random_state=0),
-    ]
-    acc = max(float(np.mean(clf.fit(x, y).predict(xt) == yt)) for clf in classifiers)
-    majority = float(np.bincount(yt).max() / len(yt))
-    assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), (acc, majority)
+    active variant: >= 0.9 and well above the majority share."""
+    scores = diagnostics.identifiability(_offline(spec.id), _active(spec.id))
+    acc, majority = scores["accuracy"], scores["majority_share"]
+    assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), scores
 
 
 # Measured, not assumed away: the terrain under the hull changes few one-step dynamics (the joints
@@ -128,23 +114,10 @@ WEAK_DISTINCTNESS = {"bipedal-hardcore": "terrain-under-hull modes are only weak
 def test_modes_have_distinct_dynamics(spec):
     """Per-mode forward models predict their own mode's active-variant transitions with clearly
     lower error than every other mode's model."""
-    offline, active = _offline(spec.id), _active(spec.id)
-    obs_dim = offline[0].observations.shape[1]
-    x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
-    xt, yt = transition_features(active), np.concatenate([e.transition_modes for e in active])
-    # Envs whose observation also holds geometry-driven features (LiDAR ranges) name the dims
-    # whose change carries the dynamics; the others predict every dim.
-    env = make_env(spec.id, spec.active_variant[0]).unwrapped
-    dims = np.asarray(getattr(env, "dynamics_dims", range(obs_dim)))
+    env = make_env(spec.id, spec.active_variant[0])
+    dims = diagnostics.dynamics_dims(env)
     env.close()
-    inputs, targets = x[:, : -obs_dim], x[:, -obs_dim:][:, dims]
-    test_inputs, test_targets = xt[:, : -obs_dim], xt[:, -obs_dim:][:, dims]
-    scale = targets.std(0) + 1e-8
-    models = {m: RandomForestRegressor(n_estimators=30, min_samples_leaf=3, n_jobs=1, random_state=0)
-              .fit(inputs[y == m], targets[y == m] / scale) for m in np.unique(y)}
-    for m in np.unique(yt):
-        sel = yt == m
-        errors = {k: float(np.mean((mod.predict(test_inputs[sel]) - test_targets[sel] / scale) ** 2))
-                  for k, mod in models.items()}
-        others = [e for k, e in errors.items() if k != m]
-        assert errors[m] < 0.7 * min(others), (spec.mode_names[m], errors)
+    errors = diagnostics.distinctness(_offline(spec.id), _active(spec.id), dims)
+    for m, row in errors.items():
+        others = [e for k, e in row.items() if k != m]
+        assert row[m] < 0.7 * min(others), (spec.mode_names[m], row)
