@@ -15,3 +15,10 @@ register(MethodSpec("random", "methods.reference:RandomModes",
                     description="reference: sticky random labels with the true mode count"))
 register(MethodSpec("hmm", "methods.hmm:HMMModes",
                     description="hmmlearn GaussianHMM on standardised [o, a, o' - o]"))
+register(MethodSpec("swmpo", "methods.swmpo:SWMPO", description="SWMPO: soft modes, primitives, pruned FSM"))
+register(MethodSpec("slds", "methods.ssm_models:SLDSModes", extra="ssm",
+                    description="ssm SLDS (latent dim = obs dim, actions as inputs), Laplace-EM, best-ELBO restarts"))
+register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", extra="ssm",
+                    description="ssm recurrent SLDS (state-dependent switching), Laplace-EM, best-ELBO restarts"))
+register(MethodSpec("arhmm", "methods.ssm_models:ARHMMModes", extra="ssm",
+                    description="ssm input-driven autoregressive HMM (sticky), EM, best-likelihood restarts"))

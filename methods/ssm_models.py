@@ -1,0 +1,343 @@
+"""slds, rslds, arhmm: switching-dynamics baselines from the ssm package (optional extra ``ssm``).
+
+All three see the observation sequence o_0..o_T of each episode (standardised with the training
+mean and std) with the actions as inputs, shifted by one step: ``input[0] = 0`` and
+``input[t] = a_{t-1}``, so that the discrete state z_t at time t >= 1 explains o_t given
+o_{t-1} and a_{t-1}, that is transition t - 1. ``predict_modes`` returns ``z[1:]``, one label
+per transition (o_t, a_t, o_{t+1}), aligned with ``Episode.transition_modes``.
+
+- ``arhmm``: ``ssm.HMM(K, N, M, observations="ar", transitions="sticky")``, an input-driven
+  autoregressive HMM fitted with EM; test episodes are decoded with Viterbi.
+- ``slds``: ``ssm.SLDS(N, K, D=N, M, emissions="gaussian")`` fitted with Laplace-EM and a
+  structured mean-field posterior. ssm 0.0.1's ``GaussianEmissions.initialize`` is a no-op that
+  leaves C, F, d random, and its ARHMM initialisation then runs on a random projection of the
+  data; since D = N we start the emissions at the identity (C = I, F = 0, d = 0, a small
+  variance ``emission_variance``, as the suite's observations are the nearly noiseless state),
+  so the ARHMM initialisation sees the data itself (on one toy-switching seed this lifts
+  framewise accuracy from 0.56 to 0.997). A test episode gets its own
+  Laplace-EM posterior (parameters fixed) and is decoded with ``most_likely_states``.
+- ``rslds``: the same with ``transitions="recurrent"`` (switch probabilities depend on x_{t-1}).
+
+Every fit runs ``n_restarts`` restarts (restart r seeds numpy's global RNG, which ssm uses, with
+``seed * 1000 + r``, restoring the caller's RNG state after) and keeps the restart with the best
+final objective (the ELBO for SLDS, the log joint probability for the ARHMM).
+
+Subsampling rule (``max_train_steps``): every active-budget episode is kept; offline episodes
+are taken whole, round-robin over the offline variants in dataset order (first episode of each
+variant, then the second of each, ...), skipping an episode that would take the total past
+``max_train_steps`` transitions. ``None`` keeps everything. ``run_info`` records what was used.
+
+Time: with ``max_fit_seconds`` set, fitting checks the clock every few iterations and stops
+(keeping the best model so far, ``stopped_early`` in ``run_info``) once it is spent; the
+harness's own time limit still applies to the run as a whole.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+from bench.episode import Episode, ModeDataset
+from methods._ssm import import_ssm
+from methods.base import ModeMethod
+
+_CHECK_EVERY = 5  # iterations between clock checks when max_fit_seconds is set
+# ssm does many tiny (D x D) linear-algebra calls; multithreaded BLAS made Laplace-EM ~10x slower
+# on a loaded 2-core machine (145 s vs 14 s for one toy-switching restart), so fits use 1 thread.
+_BLAS_THREADS = 1
+
+
+def _no_m_step(*args: Any, **kwargs: Any) -> None:
+    """An M-step that keeps a factor's parameters fixed."""
+
+
+@contextlib.contextmanager
+def _global_seed(seed: int) -> Iterator[None]:
+    """Seed numpy's global RNG (ssm draws from it) and restore the previous state after."""
+    state = np.random.get_state()
+    np.random.seed(seed % 2**32)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
+def select_episodes(dataset: ModeDataset, max_train_steps: int | None) -> tuple[list[Episode], dict[str, Any]]:
+    """The training episodes under the module's subsampling rule, and a summary of them."""
+    active = [ep for ep in dataset.active if len(ep) >= 1]
+    offline = [ep for ep in dataset.offline if len(ep) >= 1]
+    if max_train_steps is None:
+        chosen = offline
+    else:
+        by_variant: dict[str, list[Episode]] = {}
+        for ep in offline:
+            by_variant.setdefault(ep.variant, []).append(ep)
+        budget = max_train_steps - sum(len(ep) for ep in active)
+        chosen, used = [], 0
+        for i in range(max((len(v) for v in by_variant.values()), default=0)):
+            for episodes in by_variant.values():
+                if i < len(episodes) and used + len(episodes[i]) <= budget:
+                    chosen.append(episodes[i])
+                    used += len(episodes[i])
+    per_variant: dict[str, dict[str, int]] = {}
+    for ep in chosen:
+        row = per_variant.setdefault(ep.variant, {"episodes": 0, "steps": 0})
+        row["episodes"] += 1
+        row["steps"] += len(ep)
+    summary = {
+        "offline_episodes": len(chosen),
+        "offline_steps": sum(len(ep) for ep in chosen),
+        "offline_episodes_available": len(dataset.offline),
+        "offline_steps_available": sum(len(ep) for ep in dataset.offline),
+        "active_episodes": len(active),
+        "active_steps": sum(len(ep) for ep in active),
+        "per_variant": per_variant,
+        "subsampled": len(chosen) < len(dataset.offline),
+    }
+    return [*chosen, *active], summary
+
+
+class _SSMModes(ModeMethod):
+    """Shared data handling: selection, standardisation, shifted inputs, restarts, run_info."""
+
+    _objective_name = "objective"
+
+    def _prepare(self, dataset: ModeDataset) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        self.ssm_ = import_ssm()
+        episodes, self.data_used_ = select_episodes(dataset, self.max_train_steps)
+        if not episodes:
+            raise ValueError("no training episodes with at least one transition")
+        obs = np.concatenate([ep.observations for ep in episodes]).astype(np.float64)
+        act = np.concatenate([ep.actions for ep in episodes]).astype(np.float64)
+        self.obs_mean_ = obs.mean(0)
+        self.obs_std_ = np.where(obs.std(0) > 1e-8, obs.std(0), 1.0)
+        self.act_std_ = np.where(act.std(0) > 1e-8, act.std(0), 1.0)
+        self.n_modes_ = self._resolved_n_modes(dataset)
+        self.obs_dim_ = obs.shape[1]
+        self.act_dim_ = act.shape[1]
+        pairs = [self._arrays(ep) for ep in episodes]
+        return [p[0] for p in pairs], [p[1] for p in pairs]
+
+    def _arrays(self, episode: Episode) -> tuple[np.ndarray, np.ndarray]:
+        """(T + 1, N) standardised observations and (T + 1, M) inputs with input[t] = a_{t-1}."""
+        y = (np.asarray(episode.observations, dtype=np.float64) - self.obs_mean_) / self.obs_std_
+        a = np.asarray(episode.actions, dtype=np.float64).reshape(len(episode), -1) / self.act_std_
+        u = np.vstack([np.zeros((1, a.shape[1])), a])
+        return y, u
+
+    def _deadline(self, start: float) -> float | None:
+        return None if self.max_fit_seconds is None else start + float(self.max_fit_seconds)
+
+    def _fit_restarts(self, datas: list[np.ndarray], inputs: list[np.ndarray], start: float) -> None:
+        deadline = self._deadline(start)
+        best, best_score, scores, iters = None, -np.inf, [], []
+        self.stopped_early_ = False
+        for r in range(self.n_restarts):
+            if deadline is not None and best is not None and time.perf_counter() >= deadline:
+                self.stopped_early_ = True
+                break
+            with _global_seed(self.seed * 1000 + r):
+                model, trace, stopped = self._fit_one(datas, inputs, deadline)
+            self.stopped_early_ |= stopped
+            score = float(trace[-1])
+            scores.append(score)
+            iters.append(len(trace) - 1)
+            if np.isfinite(score) and (best is None or score > best_score):
+                best, best_score = model, score
+        if best is None:
+            raise RuntimeError(f"every restart ended with a non-finite {self._objective_name}: {scores}")
+        self.model_ = best
+        self.objective_ = best_score
+        self.restart_objectives_ = scores
+        self.iterations_ = iters
+        self.fit_time_s_ = time.perf_counter() - start
+
+    def _fit_one(self, datas, inputs, deadline):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def run_info(self) -> dict[str, Any]:
+        return {
+            "fit_time_s": float(self.fit_time_s_),
+            self._objective_name: float(self.objective_),
+            "restart_scores": [float(s) for s in self.restart_objectives_],
+            "iterations": [int(i) for i in self.iterations_],
+            "stopped_early": bool(self.stopped_early_),
+            "data_used": self.data_used_,
+        }
+
+
+class ARHMMModes(_SSMModes):
+    """Input-driven autoregressive HMM (``ssm.HMM``, observations "ar", sticky transitions), EM.
+
+    Args:
+        n_modes: discrete states K (None: the dataset's true count).
+        n_restarts: EM restarts; the one of highest final log joint probability is kept.
+        num_em_iters: EM iterations per restart.
+        kappa: stickiness of the sticky transition prior (ssm's default is 100).
+        max_train_steps: subsampling cap on training transitions (None: all); see the module.
+        max_fit_seconds: soft fit-time budget (None: none); see the module.
+        seed: restart r uses ``seed * 1000 + r``.
+    """
+
+    _objective_name = "log_probability"
+
+    def __init__(
+        self,
+        n_modes: int | None = None,
+        n_restarts: int = 3,
+        num_em_iters: int = 50,
+        kappa: float = 100.0,
+        max_train_steps: int | None = None,
+        max_fit_seconds: float | None = None,
+        seed: int = 0,
+    ):
+        self.n_modes = n_modes
+        self.n_restarts = n_restarts
+        self.num_em_iters = num_em_iters
+        self.kappa = kappa
+        self.max_train_steps = max_train_steps
+        self.max_fit_seconds = max_fit_seconds
+        self.seed = seed
+
+    def fit(self, dataset: ModeDataset) -> ARHMMModes:
+        start = time.perf_counter()
+        with threadpool_limits(limits=_BLAS_THREADS):
+            datas, inputs = self._prepare(dataset)
+            self._fit_restarts(datas, inputs, start)
+        return self
+
+    def _fit_one(self, datas, inputs, deadline):
+        model = self.ssm_.HMM(self.n_modes_, self.obs_dim_, M=self.act_dim_, observations="ar",
+                              transitions="sticky", transition_kwargs={"kappa": float(self.kappa)})
+        chunk = self.num_em_iters if deadline is None else _CHECK_EVERY
+        trace: list[float] = []
+        done, initialize = 0, True
+        while done < self.num_em_iters:
+            n = min(chunk, self.num_em_iters - done)
+            lls = model.fit(datas, inputs=inputs, method="em", num_em_iters=n, initialize=initialize)
+            trace.extend(lls if initialize else lls[1:])  # each call re-reports its start
+            done, initialize = done + n, False
+            if deadline is not None and time.perf_counter() >= deadline and done < self.num_em_iters:
+                return model, trace, True
+        return model, trace, False
+
+    def predict_modes(self, episode: Episode) -> np.ndarray:
+        if len(episode) == 0:
+            return np.zeros(0, dtype=np.int64)
+        y, u = self._arrays(episode)
+        with threadpool_limits(limits=_BLAS_THREADS):
+            z = self.model_.most_likely_states(y, input=u)
+        return np.asarray(z[1:], dtype=np.int64)
+
+
+class SLDSModes(_SSMModes):
+    """Switching linear dynamical system (``ssm.SLDS``, latent dim = observation dim), Laplace-EM.
+
+    Args:
+        n_modes: discrete states K (None: the dataset's true count).
+        n_restarts: restarts; the one of highest final ELBO is kept.
+        num_iters: Laplace-EM iterations per restart.
+        init_em_iters: EM iterations of ssm's ARHMM initialisation.
+        emission_variance: initial emission noise variance (standardised units).
+        learn_emissions: False keeps the emissions at their identity start (y = x + noise of
+            variance ``emission_variance``): the observations are the state, and a learned
+            emission model can drift into explaining whole dimensions as noise.
+        posterior_iters: Laplace-EM iterations (parameters fixed) for a test episode's posterior.
+        max_train_steps: subsampling cap on training transitions (None: all); see the module.
+        max_fit_seconds: soft fit-time budget (None: none); see the module.
+        seed: restart r uses ``seed * 1000 + r``; a test episode's posterior uses ``seed``.
+    """
+
+    _objective_name = "elbo"
+    _transitions = "standard"
+
+    def __init__(
+        self,
+        n_modes: int | None = None,
+        n_restarts: int = 3,
+        num_iters: int = 25,
+        init_em_iters: int = 25,
+        emission_variance: float = 1e-3,
+        learn_emissions: bool = True,
+        posterior_iters: int = 10,
+        max_train_steps: int | None = None,
+        max_fit_seconds: float | None = None,
+        seed: int = 0,
+    ):
+        self.n_modes = n_modes
+        self.n_restarts = n_restarts
+        self.num_iters = num_iters
+        self.init_em_iters = init_em_iters
+        self.emission_variance = emission_variance
+        self.learn_emissions = learn_emissions
+        self.posterior_iters = posterior_iters
+        self.max_train_steps = max_train_steps
+        self.max_fit_seconds = max_fit_seconds
+        self.seed = seed
+
+    def fit(self, dataset: ModeDataset) -> SLDSModes:
+        start = time.perf_counter()
+        with threadpool_limits(limits=_BLAS_THREADS):
+            datas, inputs = self._prepare(dataset)
+            self._fit_restarts(datas, inputs, start)
+        return self
+
+    def _new_model(self):
+        n = self.obs_dim_
+        model = self.ssm_.SLDS(n, self.n_modes_, n, M=self.act_dim_, emissions="gaussian",
+                               transitions=self._transitions)
+        em = model.emissions  # identity start: see the module docstring
+        em.Cs = np.eye(n)[None]
+        em.Fs = np.zeros_like(em.Fs)
+        em.ds = np.zeros_like(em.ds)
+        em.inv_etas = np.full_like(em.inv_etas, np.log(self.emission_variance))
+        if not self.learn_emissions:
+            em.m_step = _no_m_step  # ssm has no switch to freeze one factor's M-step
+        return model
+
+    def _posterior(self, model, datas, inputs):
+        from ssm.variational import SLDSStructuredMeanFieldVariationalPosterior
+
+        return SLDSStructuredMeanFieldVariationalPosterior(model, datas, inputs=inputs)
+
+    def _fit_one(self, datas, inputs, deadline):
+        model = self._new_model()
+        with contextlib.redirect_stdout(io.StringIO()):  # ssm prints "Initializing with an ARHMM"
+            model.initialize(datas, inputs=inputs, num_em_iters=self.init_em_iters)
+        posterior = self._posterior(model, datas, inputs)
+        chunk = self.num_iters if deadline is None else _CHECK_EVERY
+        trace: list[float] = []
+        done = 0
+        while done < self.num_iters:
+            n = min(chunk, self.num_iters - done)
+            elbos, _ = model.fit(datas, inputs=inputs, method="laplace_em", variational_posterior=posterior,
+                                 initialize=False, num_iters=n)
+            trace.extend(elbos if done == 0 else elbos[1:])  # each call re-reports its start
+            done += n
+            if deadline is not None and time.perf_counter() >= deadline and done < self.num_iters:
+                return model, trace, True
+        return model, trace, False
+
+    def predict_modes(self, episode: Episode) -> np.ndarray:
+        if len(episode) == 0:
+            return np.zeros(0, dtype=np.int64)
+        y, u = self._arrays(episode)
+        with _global_seed(self.seed), threadpool_limits(limits=_BLAS_THREADS):
+            posterior = self._posterior(self.model_, [y], [u])
+            self.model_.approximate_posterior([y], inputs=[u], method="laplace_em",
+                                              variational_posterior=posterior, num_iters=self.posterior_iters)
+            x = posterior.mean_continuous_states[0]
+            z = self.model_.most_likely_states(x, y, input=u)
+        return np.asarray(z[1:], dtype=np.int64)
+
+
+class RSLDSModes(SLDSModes):
+    """Recurrent SLDS: :class:`SLDSModes` with ``transitions="recurrent"``."""
+
+    _transitions = "recurrent"

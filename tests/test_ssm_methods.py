@@ -1,0 +1,150 @@
+"""The ssm baselines (slds, rslds, arhmm): the import shim, the missing-ssm error, label
+alignment, subsampling, and mode recovery on toy-switching against the random baseline."""
+
+from __future__ import annotations
+
+import importlib
+import json
+import sys
+
+import numpy as np
+import pytest
+
+from bench.episode import ModeDataset
+from bench.metrics import score_episodes
+from bench.rollout import rollout
+from methods import _ssm
+from methods.reference import RandomModes
+
+pytest.importorskip("autograd")
+try:
+    _ssm.import_ssm()
+except _ssm.SSMNotInstalledError:
+    pytest.skip("ssm is not installed (optional extra): make ssm", allow_module_level=True)
+
+from methods.ssm_models import ARHMMModes, RSLDSModes, SLDSModes, select_episodes  # noqa: E402
+
+ENV = "toy-switching"
+
+
+@pytest.fixture(scope="module")
+def toy():
+    """A small toy-switching protocol: 2 x 6 offline episodes, 2 active, 4 test episodes."""
+    offline = [e.without_labels() for e in rollout(ENV, "layout-0", 6, 150, 0) + rollout(ENV, "layout-1", 6, 150, 1000)]
+    active = [e.without_labels() for e in rollout(ENV, "active-100", 2, 150, 50_000)]
+    test = rollout(ENV, "active-100", 4, 150, 70_000)
+    return ModeDataset(offline=offline, active=active, n_modes=2, env_id=ENV), test
+
+
+def _score(method, test) -> dict[str, float]:
+    preds = [method.predict_modes(ep.without_labels()) for ep in test]
+    for ep, p in zip(test, preds, strict=True):
+        assert p.shape == (len(ep),) and p.dtype == np.int64
+    return score_episodes([ep.transition_modes for ep in test], preds)
+
+
+@pytest.fixture(scope="module")
+def random_score(toy):
+    dataset, test = toy
+    return _score(RandomModes(seed=0).fit(dataset), test)["levenshtein_accuracy"]
+
+
+def test_alias_resolves_logsumexp():
+    _ssm.install_autograd_alias()
+    import autograd.scipy.special as special
+
+    misc = importlib.import_module("autograd.scipy.misc")
+    assert misc.logsumexp is special.logsumexp
+    assert importlib.import_module("ssm.primitives").logsumexp is special.logsumexp
+
+
+def test_missing_ssm_names_install_command(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ssm", None)  # makes ``import ssm`` fail as if absent
+    with pytest.raises(_ssm.SSMNotInstalledError, match="pip install --no-build-isolation ssm"):
+        _ssm.import_ssm()
+    with pytest.raises(ImportError, match="make ssm"):
+        ARHMMModes(n_restarts=1, num_em_iters=1).fit(ModeDataset([], [], 2))
+
+
+def test_other_import_errors_are_not_masked(monkeypatch):
+    real = importlib.import_module
+
+    def broken(name, *args, **kwargs):
+        if name == "ssm":
+            raise ModuleNotFoundError("No module named 'scipy_thing'", name="scipy_thing")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(_ssm.importlib, "import_module", broken)
+    with pytest.raises(ModuleNotFoundError) as info:
+        _ssm.import_ssm()
+    assert not isinstance(info.value, _ssm.SSMNotInstalledError)
+
+
+def test_subsampling_takes_whole_episodes_round_robin(toy):
+    dataset, _ = toy
+    chosen, info = select_episodes(dataset, max_train_steps=2 * 150 + 5 * 150 + 10)
+    assert info["active_episodes"] == 2 and info["offline_episodes"] == 5
+    assert info["per_variant"] == {"layout-0": {"episodes": 3, "steps": 450}, "layout-1": {"episodes": 2, "steps": 300}}
+    assert info["subsampled"] and sum(len(e) for e in chosen) <= 2 * 150 + 5 * 150 + 10
+    everything, info = select_episodes(dataset, None)
+    assert len(everything) == 14 and not info["subsampled"]
+
+
+def test_arhmm_recovers_toy_switching(toy, random_score):
+    dataset, test = toy
+    method = ARHMMModes(n_restarts=2, num_em_iters=30, seed=0).fit(dataset)
+    scores = _score(method, test)
+    assert scores["accuracy"] >= 0.98, scores
+    assert scores["levenshtein_accuracy"] >= 0.98 > random_score + 0.3
+    info = json.loads(json.dumps(method.run_info()))
+    assert info["fit_time_s"] > 0 and np.isfinite(info["log_probability"])
+    assert info["log_probability"] == max(info["restart_scores"])
+    assert info["data_used"]["offline_steps"] + info["data_used"]["active_steps"] == 14 * 150
+
+
+def test_labels_are_aligned_to_transitions(toy):
+    """Shifting the predictions by one step must cost accuracy: z_{t+1} labels transition t."""
+    dataset, test = toy
+    method = ARHMMModes(n_restarts=1, num_em_iters=30, seed=0).fit(dataset)
+    preds = [method.predict_modes(ep) for ep in test]
+    true = [ep.transition_modes for ep in test]
+    aligned = score_episodes(true, preds)["accuracy"]
+    early = score_episodes([t[1:] for t in true], [p[:-1] for p in preds])["accuracy"]
+    late = score_episodes([t[:-1] for t in true], [p[1:] for p in preds])["accuracy"]
+    assert aligned > max(early, late)
+
+
+@pytest.mark.parametrize("cls", [SLDSModes, RSLDSModes], ids=["slds", "rslds"])
+def test_slds_beats_random(cls, toy, random_score):
+    dataset, test = toy
+    method = cls(n_restarts=2, num_iters=8, init_em_iters=15, posterior_iters=5, seed=0).fit(dataset)
+    scores = _score(method, test)
+    assert scores["levenshtein_accuracy"] > random_score + 0.2, scores
+    info = method.run_info()
+    assert info["elbo"] == max(info["restart_scores"]) and info["iterations"] == [8, 8]
+
+
+def test_max_fit_seconds_stops_early(toy):
+    dataset, _ = toy
+    method = SLDSModes(n_restarts=3, num_iters=50, init_em_iters=5, max_fit_seconds=0.01, seed=0).fit(dataset)
+    info = method.run_info()
+    assert info["stopped_early"] and len(info["restart_scores"]) == 1 and info["iterations"][0] < 50
+
+
+def test_fit_is_deterministic_and_leaves_global_rng(toy):
+    dataset, test = toy
+    state = np.random.get_state()[1].copy()
+    a = ARHMMModes(n_restarts=1, num_em_iters=5, seed=3).fit(dataset)
+    assert np.array_equal(np.random.get_state()[1], state)
+    b = ARHMMModes(n_restarts=1, num_em_iters=5, seed=3).fit(dataset)
+    assert a.run_info()["log_probability"] == b.run_info()["log_probability"]
+    assert np.array_equal(a.predict_modes(test[0]), b.predict_modes(test[0]))
+
+
+def test_frozen_emissions_stay_identity(toy):
+    dataset, _ = toy
+    small = ModeDataset(offline=dataset.offline[:2], active=[], n_modes=2, env_id=ENV)
+    frozen = SLDSModes(n_restarts=1, num_iters=2, init_em_iters=2, learn_emissions=False).fit(small).model_
+    np.testing.assert_array_equal(frozen.emissions.Cs[0], np.eye(2))
+    learned = SLDSModes(n_restarts=1, num_iters=2, init_em_iters=2).fit(small).model_
+    assert not np.allclose(learned.emissions.Cs[0], np.eye(2))
