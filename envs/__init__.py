@@ -32,7 +32,7 @@ register(
         active_variant=("active-100", {"layout_seed": 100}),
         behaviour_policy="envs.toy_switching:behaviour_policy",
         profiles={
-            "smoke": Budget(offline_episodes=4, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
+            "smoke": Budget(offline_episodes=4, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=300),
             "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=600),
             "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=20, episode_steps=200, n_seeds=10, fit_time_limit_s=3600),
         },
@@ -50,7 +50,7 @@ register(
         active_variant=("active-1000", {"layout_seed": 1000}),
         behaviour_policy="envs.pointmass:behaviour_policy",
         profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=60),
+            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=300),
             "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900),
             "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=200, n_seeds=10, fit_time_limit_s=3600),
         },
@@ -69,7 +69,7 @@ register(
         behaviour_policy="envs.lidar_racing:behaviour_policy",
         profiles={
             "smoke": Budget(offline_episodes=2, active_episodes=2, test_episodes=3, episode_steps=100,
-                            n_seeds=2, fit_time_limit_s=60),
+                            n_seeds=2, fit_time_limit_s=300),
             "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=200,
                             n_seeds=5, fit_time_limit_s=900),
             "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=400,
@@ -90,7 +90,7 @@ register(
         behaviour_policy="envs.salamander:behaviour_policy",
         profiles={
             "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=60),
+                            fit_time_limit_s=300),
             "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=600, n_seeds=5,
                             fit_time_limit_s=600),
             "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=1000, n_seeds=10,
@@ -116,7 +116,7 @@ register(
         behaviour_policy="envs.bipedal_hardcore:behaviour_policy",
         profiles={
             "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=60),
+                            fit_time_limit_s=300),
             # Walkers fall, so episodes are short (~125 steps): 60 per variant give ~22k transitions.
             "quick": Budget(offline_episodes=60, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
                             fit_time_limit_s=900),

@@ -2,9 +2,10 @@
 
 Each transition t is the feature vector [o_t, a_t, o_{t+1} - o_t] (``include_obs=False`` drops
 o_t; ``obs_dims`` keeps only those observation dims in o_t and o_{t+1} - o_t, e.g. an env's
-velocities where positions carry no dynamics), standardised on the training data. The HMM is fitted with EM on all training episodes
-(offline and the unlabelled active budget) from ``n_restarts`` random initialisations, keeping
-the one of highest log-likelihood; test episodes are decoded with Viterbi.
+velocities where positions carry no dynamics), standardised on the training data. The HMM is
+fitted with EM on all training episodes (offline and the unlabelled active budget) from
+``n_restarts`` random initialisations, keeping the one of highest log-likelihood; test episodes
+are decoded with Viterbi.
 """
 
 from __future__ import annotations

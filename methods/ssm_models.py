@@ -115,8 +115,12 @@ class _SSMModes(ModeMethod):
             raise ValueError("no training episodes with at least one transition")
         obs = np.concatenate([ep.observations for ep in episodes]).astype(np.float64)
         act = np.concatenate([ep.actions for ep in episodes]).astype(np.float64)
+        # Constant observation dims (flags that never fire, saturated ranges) would get a zero
+        # noise variance and NaNs in Laplace-EM: the models see only the varying dims.
+        self.obs_keep_ = np.flatnonzero(obs.std(0) > 1e-6)
+        obs = obs[:, self.obs_keep_]
         self.obs_mean_ = obs.mean(0)
-        self.obs_std_ = np.where(obs.std(0) > 1e-8, obs.std(0), 1.0)
+        self.obs_std_ = obs.std(0)
         self.act_std_ = np.where(act.std(0) > 1e-8, act.std(0), 1.0)
         self.n_modes_ = self._resolved_n_modes(dataset)
         self.obs_dim_ = obs.shape[1]
@@ -126,7 +130,7 @@ class _SSMModes(ModeMethod):
 
     def _arrays(self, episode: Episode) -> tuple[np.ndarray, np.ndarray]:
         """(T + 1, N) standardised observations and (T + 1, M) inputs with input[t] = a_{t-1}."""
-        y = (np.asarray(episode.observations, dtype=np.float64) - self.obs_mean_) / self.obs_std_
+        y = (np.asarray(episode.observations, dtype=np.float64)[:, self.obs_keep_] - self.obs_mean_) / self.obs_std_
         a = np.asarray(episode.actions, dtype=np.float64).reshape(len(episode), -1) / self.act_std_
         u = np.vstack([np.zeros((1, a.shape[1])), a])
         return y, u
