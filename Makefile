@@ -27,7 +27,7 @@ install: $(STAMP) $(SSM_STAMP)
 ssm: $(SSM_STAMP)
 
 demo: install
-	$(BIN)/bench run --method oracle --method random --method hmm --env pointmass --profile smoke --results $(RESULTS)
+	$(BIN)/bench run --method oracle --method random --method hmm --method swmpo --env pointmass --profile smoke --results $(RESULTS)
 	$(BIN)/bench leaderboard --results $(RESULTS) --out $(RESULTS)
 
 test: install
