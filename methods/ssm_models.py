@@ -135,6 +135,13 @@ class _SSMModes(ModeMethod):
         u = np.vstack([np.zeros((1, a.shape[1])), a])
         return y, u
 
+    def fit(self, dataset: ModeDataset) -> _SSMModes:
+        start = time.perf_counter()
+        with threadpool_limits(limits=_BLAS_THREADS):
+            datas, inputs = self._prepare(dataset)
+            self._fit_restarts(datas, inputs, start)
+        return self
+
     def _deadline(self, start: float) -> float | None:
         return None if self.max_fit_seconds is None else start + float(self.max_fit_seconds)
 
@@ -209,13 +216,6 @@ class ARHMMModes(_SSMModes):
         self.max_fit_seconds = max_fit_seconds
         self.seed = seed
 
-    def fit(self, dataset: ModeDataset) -> ARHMMModes:
-        start = time.perf_counter()
-        with threadpool_limits(limits=_BLAS_THREADS):
-            datas, inputs = self._prepare(dataset)
-            self._fit_restarts(datas, inputs, start)
-        return self
-
     def _fit_one(self, datas, inputs, deadline):
         model = self.ssm_.HMM(self.n_modes_, self.obs_dim_, M=self.act_dim_, observations="ar",
                               transitions="sticky", transition_kwargs={"kappa": float(self.kappa)})
@@ -284,13 +284,6 @@ class SLDSModes(_SSMModes):
         self.max_train_steps = max_train_steps
         self.max_fit_seconds = max_fit_seconds
         self.seed = seed
-
-    def fit(self, dataset: ModeDataset) -> SLDSModes:
-        start = time.perf_counter()
-        with threadpool_limits(limits=_BLAS_THREADS):
-            datas, inputs = self._prepare(dataset)
-            self._fit_restarts(datas, inputs, start)
-        return self
 
     def _new_model(self):
         n = self.obs_dim_
