@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import threading
+import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -23,6 +25,18 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Pool-worker initializer: a worker whose matrix process was killed exits instead of
+    computing runs nobody will record."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def run_local(specs: list[RunSpec], workers: int) -> Iterator[RunRecord]:
     if workers <= 1 or len(specs) <= 1:
         for spec in specs:
@@ -33,7 +47,8 @@ def run_local(specs: list[RunSpec], workers: int) -> Iterator[RunRecord]:
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ.setdefault(var, "1")
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=ctx) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=ctx,
+                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(run_one, spec.to_dict()) for spec in specs]
         for future in as_completed(futures):
             yield future.result()

@@ -97,3 +97,25 @@ def test_process_pool_gives_the_same_records_as_in_process(tmp_path):
     pooled = {r.run_id: r.metrics["levenshtein_accuracy"] for r in execute(specs, "local", 2)}
     serial = {r.run_id: r.metrics["levenshtein_accuracy"] for r in execute(specs, "local", 1)}
     assert pooled == serial
+
+
+def test_pool_workers_exit_when_the_matrix_process_is_killed(tmp_path):
+    args = ("run", "--method", "hmm", "--env", "pointmass", "--profile", "smoke", "--seeds", "4", "--workers", "2",
+            "--set", "n_iter=100000", "--set", "tol=0.0")
+    proc = _bench(*args, results=tmp_path, start_new_session=True)
+    deadline = time.time() + 120
+    workers: list[int] = []
+    while time.time() < deadline and len(workers) < 2:
+        out = subprocess.run(["pgrep", "-P", str(proc.pid), "-f", "spawn_main"], capture_output=True, text=True)
+        workers = [int(p) for p in out.stdout.split()]
+        time.sleep(0.2)
+    assert len(workers) == 2
+    os.kill(proc.pid, signal.SIGKILL)  # the matrix process only: its workers must notice
+    proc.wait()
+    deadline = time.time() + 10
+    while time.time() < deadline and any(os.path.exists(f"/proc/{w}") for w in workers):
+        time.sleep(0.2)
+    alive = [w for w in workers if os.path.exists(f"/proc/{w}")]
+    for w in alive:
+        os.kill(w, signal.SIGKILL)
+    assert not alive
