@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as dt
+import importlib.util
 import random
 import signal
 import threading
@@ -22,6 +23,21 @@ from bench.metrics import score_episodes
 from bench.records import RunRecord
 from bench.registry import load_entry_point
 from bench.specs import PROFILES, RunSpec
+
+
+# Optional extras: the module that proves one is installed, and how to install it.
+EXTRAS = {
+    "ssm": ("ssm", "make ssm (pip install cython numpy autograd && pip install --no-build-isolation ssm==0.0.1)"),
+}
+
+
+def check_extra(method_id: str, extra: str | None) -> None:
+    """Fail before anything runs when a method's optional dependency is missing."""
+    if extra is None or extra not in EXTRAS:
+        return
+    module, hint = EXTRAS[extra]
+    if importlib.util.find_spec(module) is None:
+        raise RuntimeError(f"method {method_id!r} needs the optional {extra!r} extra, which is not installed: {hint}")
 
 
 class RunTimeout(TimeoutError):
@@ -80,6 +96,7 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int], profile: s
         for method in method_specs:
             if "modes" not in method.capabilities:
                 raise ValueError(f"method {method.id!r} has no 'modes' capability")
+            check_extra(method.id, method.extra)
             params = resolve(method.id, env.id, per_method[method.id])
             if "n_modes" in params and params["n_modes"] is None:
                 params["n_modes"] = env.n_modes

@@ -119,3 +119,13 @@ def test_pool_workers_exit_when_the_matrix_process_is_killed(tmp_path):
     for w in alive:
         os.kill(w, signal.SIGKILL)
     assert not alive
+
+
+def test_missing_optional_extra_is_a_clear_error_before_anything_runs(monkeypatch):
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "ssm" else real(name, *a))
+    with pytest.raises(RuntimeError, match="needs the optional 'ssm' extra.*no-build-isolation"):
+        make_specs(["slds"], ["toy-switching"], [0], "smoke")
+    make_specs(["hmm"], ["toy-switching"], [0], "smoke")  # methods without the extra are unaffected
