@@ -24,7 +24,6 @@ from bench.records import RunRecord
 from bench.registry import load_entry_point
 from bench.specs import PROFILES, RunSpec
 
-
 # Optional extras: the module that proves one is installed, and how to install it.
 EXTRAS = {
     "ssm": ("ssm", "make ssm (pip install cython numpy autograd && pip install --no-build-isolation ssm==0.0.1)"),
