@@ -9,6 +9,7 @@ import contextlib
 import datetime as dt
 import importlib.util
 import random
+import resource
 import signal
 import threading
 import time
@@ -168,6 +169,9 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
             metrics, info = evaluate_modes(spec)
     except Exception as exc:  # recorded, and the matrix goes on
         error = f"{type(exc).__name__}: {exc}"
+    # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
+    # when a worker ran several, exact for the first run of a process.
+    info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return RunRecord(
         run_id=spec.run_id, method=spec.method, env=spec.env, seed=spec.seed, profile=spec.profile,
         status="failed" if error else "ok", error=error, metrics=metrics, params=spec.params,

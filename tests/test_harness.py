@@ -32,6 +32,7 @@ def test_smoke_matrix(env, method):
     assert all(0.0 <= record.metrics[k] <= 1.0 for k in ("levenshtein_accuracy", "accuracy"))
     assert record.params == spec.params and record.protocol == spec.protocol
     json.loads(record.to_json())  # the record serialises
+    assert record.metrics["fit_time_s"] >= 0 and record.info["max_rss_mb"] > 0
     if method == "oracle":
         assert record.metrics["levenshtein_accuracy"] == 1.0
 
