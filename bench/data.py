@@ -74,24 +74,30 @@ def _from_minari(data, variant: str) -> Episode:
     )
 
 
-def is_cached(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> bool:
-    root = _use_root()
+COMPLETE_MARKER = "modebench-complete"
+
+
+def _dataset_dir(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> tuple[str, Path]:
     did = dataset_id(env_id, variant, n_episodes, episode_steps, seed)
-    return (root / did / "data" / "metadata.json").exists()
+    return did, _use_root() / did
+
+
+def is_cached(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> bool:
+    # Minari writes metadata.json before the episodes, so only our marker, written after the
+    # whole dataset, tells a complete dataset from one a killed run left half-written.
+    return (_dataset_dir(env_id, variant, n_episodes, episode_steps, seed)[1] / COMPLETE_MARKER).exists()
 
 
 def collect(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> list[Episode]:
     """Load the dataset for this key, collecting and caching it first if absent."""
     import minari
 
-    _use_root()
-    did = dataset_id(env_id, variant, n_episodes, episode_steps, seed)
-    if is_cached(env_id, variant, n_episodes, episode_steps, seed):
+    did, target = _dataset_dir(env_id, variant, n_episodes, episode_steps, seed)
+    if (target / COMPLETE_MARKER).exists():
         dataset = minari.load_dataset(did)
         return [_from_minari(e, variant) for e in dataset.iterate_episodes()]
     episodes = rollout(env_id, variant, n_episodes, episode_steps, seed)
     env = make_env(env_id, variant, episode_steps)
-    target = data_root() / did
     if target.exists():  # a half-written dataset from an interrupted run
         shutil.rmtree(target)
     try:
@@ -110,6 +116,7 @@ def collect(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed
         )
     finally:
         env.close()
+    (target / COMPLETE_MARKER).touch()
     return episodes
 
 
