@@ -83,7 +83,8 @@ def step_benchmark(fsm, batch: int, steps: int, repeats: int, seed: int = 0,
                            for layer in (nn.Linear(net.n_in if i == 0 else net.width, net.width), nn.ReLU())],
                          nn.Linear(net.width, net.n_out)).eval()
     g = torch.Generator().manual_seed(seed)
-    obs = fsm._mu_o + fsm._sd_o * torch.randn(batch, fsm.obs_dim, generator=g)
+    mu, sd = (torch.as_tensor(v, dtype=torch.float32) for v in (fsm.standardiser.obs.mean, fsm.standardiser.obs.std))
+    obs = mu + sd * torch.randn(batch, fsm.obs_dim, generator=g)
     act = torch.rand(batch, fsm.act_dim, generator=g) * 2 - 1
     states = torch.as_tensor(fsm.states)[torch.randint(len(fsm.states), (batch,), generator=g)]
 

@@ -213,3 +213,76 @@ def test_batched_step_equals_per_sample_loop(fitted, features):
     expected = obs + base.primitives.forward_all(fsm.inputs(obs, act))[state, torch.arange(64)] \
         * fsm._sd_d + fsm._mu_d
     torch.testing.assert_close(next_obs, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_decoders_viterbi_segment_and_track(fitted, toy_test):
+    true = np.concatenate([e.transition_modes for e in toy_test])
+
+    def decoded(decode: str) -> np.ndarray:
+        model = SWMPO(**{**fitted.get_params(), "decode": decode})
+        model.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
+        return np.concatenate([model.predict_modes(e) for e in toy_test])
+
+    tracked = np.concatenate([fitted.fsm_.track(*e.transitions()) for e in toy_test])
+    np.testing.assert_array_equal(decoded("track"), tracked)
+    for decode in ("viterbi", "segment"):
+        assert set(np.unique(decoded(decode))) <= set(fitted.fsm_.states)
+        assert matched_accuracy(true, decoded(decode)) >= 0.95
+    assert matched_accuracy(true, tracked) >= 0.9
+    with pytest.raises(ValueError, match="decode"):
+        SWMPO(decode="bogus").fit(ModeDataset([], [], 2, "toy-switching"))
+
+
+def test_viterbi_overrides_an_isolated_ambiguous_step():
+    from methods.swmpo.decoding import decode_viterbi, viterbi
+
+    errors = np.tile([0.001, 0.02], (40, 1))
+    errors[20:] = [0.02, 0.001]  # a true switch at 20
+    errors[8] = [0.0012, 0.001]  # one step where primitive 1 is marginally better
+    path = decode_viterbi(errors, [0, 1], np.array([0.001, 0.001]), 0.01, n_dims=2, temperature=1.0)
+    np.testing.assert_array_equal(path, [0] * 20 + [1] * 20)
+    # Strong evidence still switches for a single step.
+    assert viterbi(np.log([[1.0, 1e-4], [1e-9, 1.0], [1.0, 1e-4]]), 0.01).tolist() == [0, 1, 0]
+
+
+def test_obs_dims_limit_what_the_networks_read(toy_dataset):
+    model = SWMPO(seed=0, obs_dims=[1], **TINY).fit(toy_dataset)
+    fsm = model.fsm_
+    assert fsm.primitives.n_in == 1 + fsm.act_dim and fsm.obs_dim == 2
+    g = torch.Generator().manual_seed(0)
+    obs, act = torch.randn(32, 2, generator=g), torch.rand(32, 1, generator=g)
+    state = torch.as_tensor(fsm.states)[torch.randint(len(fsm.states), (32,), generator=g)]
+    moved = obs.clone()
+    moved[:, 0] += 5.0  # dim 0 is not read: the predicted change stays the same
+    torch.testing.assert_close(fsm.step(state, moved, act)[0] - moved, fsm.step(state, obs, act)[0] - obs)
+    with pytest.raises(ValueError, match="obs_dims"):
+        SWMPO(obs_dims=[2], **TINY).fit(toy_dataset)
+
+
+def test_imagined_step_reads_errors_as_made_by_the_current_primitive(fitted):
+    base = fitted.fsm_
+    probe = FSM(base.primitives, base.standardiser, base.states, base.trees, "transition+errors")
+    col = probe.names.index("logratio[1]")
+    # 0 -> 1 when primitive 1 explains the last step (within e^1 of the best); 1 stays while it does.
+    tree = {"feature": [col, -1, -1], "threshold": [1.0, 0.0, 0.0], "left": [1, -1, -1],
+            "right": [2, -1, -1]}
+    fsm = FSM(base.primitives, base.standardiser, [0, 1],
+              {0: {**tree, "next_state": [-1, 1, 0]}, 1: {**tree, "next_state": [-1, 1, 0]}},
+              "transition+errors")
+    g = torch.Generator().manual_seed(1)
+    obs, act = torch.randn(64, 2, generator=g), torch.rand(64, 1, generator=g)
+    for s in (0, 1):
+        state = torch.full((64,), s, dtype=torch.long)
+        assert (fsm.step(state, obs, act)[1] == s).all()  # imagined: its own primitive made it
+    # On real transitions the same tree reads the real errors and switches where 1 explains.
+    nxt = fsm.step(torch.ones(64, dtype=torch.long), obs, act)[0]
+    assert (fsm.next_state(torch.zeros(64, dtype=torch.long),
+                           fsm.predicate_features(obs, act, nxt)) == 1).all()
+
+
+def test_auto_n_modes_picks_the_toy_count(toy_dataset):
+    model = SWMPO(seed=0, n_modes="auto", auto_candidates=(2, 3, 4), **TINY).fit(toy_dataset)
+    scores = model.run_info()["auto_silhouette"]
+    assert model.n_modes_ == 2 and sorted(scores) == [2, 3, 4]
+    assert scores[2] > max(scores[3], scores[4])
+    assert len(model.fsm_.states) <= 2

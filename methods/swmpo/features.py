@@ -45,30 +45,48 @@ class Scaler:
 
 @dataclass
 class Standardiser:
-    """Scalers of observations, actions and observation changes (fitted on offline data)."""
+    """Scalers of observations, actions and observation changes (fitted on offline data).
+
+    ``input_dims`` (None: all) are the observation dims the networks read; they always predict
+    the change of every dim. An env's positions can carry no dynamics, and a network that
+    reads them learns each mode only where the offline layouts put it.
+    """
 
     obs: Scaler
     act: Scaler
     delta: Scaler
+    input_dims: tuple[int, ...] | None = None
 
     @classmethod
-    def fit(cls, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray) -> Standardiser:
-        return cls(Scaler.fit(obs), Scaler.fit(act), Scaler.fit(nxt - obs))
+    def fit(cls, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray,
+            input_dims: Sequence[int] | None = None) -> Standardiser:
+        dims = None if input_dims is None else tuple(int(d) for d in input_dims)
+        if dims is not None and (not dims or min(dims) < 0 or max(dims) >= obs.shape[1]):
+            raise ValueError(f"obs_dims must be observation dims in [0, {obs.shape[1]}), got {list(dims)}")
+        return cls(Scaler.fit(obs), Scaler.fit(act), Scaler.fit(nxt - obs), dims)
+
+    def obs_inputs(self, obs: np.ndarray) -> np.ndarray:
+        """(N, len(input_dims)) float32 standardised observation dims the networks read."""
+        z = self.obs.transform(obs)
+        return z if self.input_dims is None else z[:, list(self.input_dims)]
 
     def inputs(self, obs: np.ndarray, act: np.ndarray) -> np.ndarray:
-        """(N, obs_dim + act_dim) float32 network input ``[o_std, a_std]``."""
-        return np.hstack([self.obs.transform(obs), self.act.transform(act)])
+        """(N, n_input_dims + act_dim) float32 network input ``[o_std[input_dims], a_std]``."""
+        return np.hstack([self.obs_inputs(obs), self.act.transform(act)])
 
     def target(self, obs: np.ndarray, nxt: np.ndarray) -> np.ndarray:
         """(N, obs_dim) float32 standardised change ``(o' - o - mu_d) / sd_d``."""
         return self.delta.transform(np.asarray(nxt, dtype=np.float64) - obs)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"obs": self.obs.to_dict(), "act": self.act.to_dict(), "delta": self.delta.to_dict()}
+        return {"obs": self.obs.to_dict(), "act": self.act.to_dict(), "delta": self.delta.to_dict(),
+                "input_dims": None if self.input_dims is None else list(self.input_dims)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Standardiser:
-        return cls(*(Scaler.from_dict(data[k]) for k in ("obs", "act", "delta")))
+        dims = data.get("input_dims")
+        return cls(*(Scaler.from_dict(data[k]) for k in ("obs", "act", "delta")),
+                   None if dims is None else tuple(dims))
 
 
 @dataclass

@@ -4,7 +4,7 @@
 parallel rollouts: the primitive of each row's current state predicts ``next_obs``
 (``StackedMLP.forward_grouped``), then the predicate tree of the current state, read on the
 predicate features of the transition just made, picks the next state ("stay" is one of its
-classes).
+classes). ``FSM.track`` runs the same trees along a real episode.
 
 Predicate features (``features`` of the FSM, chosen at synthesis):
     ``"transition"``: raw ``[o_t, a_t, o_{t+1}]``; thresholds read in the env's units.
@@ -12,15 +12,16 @@ Predicate features (``features`` of the FSM, chosen at synthesis):
         with e_m the standardised squared error of primitive m on the transition just made (0
         for the best primitive; a threshold on one feature then reads "primitive m explains the
         last step within a factor exp(thr) of the best"). Along a real episode these say which
-        primitive explains the last step, as the active labelling does; inside an imagined
-        rollout the current state's primitive is exact by construction, so only the
-        observation thresholds can switch state there.
+        primitive explains the last step, as the active labelling does. Inside an imagined
+        rollout (``step``) the current state's primitive made the transition, so its feature is
+        0 and the others' are +inf ("does not explain it"): only the observation thresholds can
+        switch state there, and the step runs one primitive per row, not all of them.
 
 Trees are evaluated without Python loops over nodes: every internal node of every state's tree
 is tested at once, ``s = 1 / 0`` for ``x[f] <= thr`` true / false, and with ``A`` the +1 (left)
 / -1 (right) turns of each leaf's path, ``s @ A`` reaches the path's number of left turns exactly
-at the leaf reached; a per-state bias restricts the choice to the current state's tree, and one
-``addmm`` and one ``argmax`` pick the leaf. scikit-learn compares float32 features with float64
+at the leaf reached; a product with each leaf's target gives every tree's verdict, and a gather
+picks the current state's. scikit-learn compares float32 features with float64
 thresholds; each threshold is replaced by the largest float32 not above it, which gives the same
 comparisons in float32, so the compiled trees agree with ``DecisionTreeClassifier.predict``.
 
@@ -176,11 +177,15 @@ class FSM:
         self.features = features
         self.state_names = state_names or {s: f"mode {s}" for s in self.states}
         self.obs_dim = primitives.n_out
-        self.act_dim = primitives.n_in - primitives.n_out
+        dims = standardiser.input_dims
+        self.act_dim = primitives.n_in - (self.obs_dim if dims is None else len(dims))
         self.names = feature_names(self.obs_dim, self.act_dim, features, primitives.n_modes)
         f32 = torch.float32
-        self._mu_o = torch.as_tensor(standardiser.obs.mean, dtype=f32)
-        self._sd_o = torch.as_tensor(standardiser.obs.std, dtype=f32)
+        # The primitives' observation inputs: the standardiser's input_dims (None: all).
+        self._input_dims = None if dims is None else torch.as_tensor(dims, dtype=torch.long)
+        keep = slice(None) if dims is None else list(dims)
+        self._mu_o = torch.as_tensor(standardiser.obs.mean[keep], dtype=f32)
+        self._sd_o = torch.as_tensor(standardiser.obs.std[keep], dtype=f32)
         self._mu_a = torch.as_tensor(standardiser.act.mean, dtype=f32)
         self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
         self._mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
@@ -206,21 +211,34 @@ class FSM:
             for j, v in row:
                 signs[j, i] = v
         n_left = torch.tensor([float(sum(v > 0 for _, v in r)) for r in rows])
-        # bias[s, leaf] = -(left turns on the leaf's path) for the leaves of state s's tree and
-        # -1e4 elsewhere, so that bias[s] + tests @ signs is 0 exactly at the leaf reached.
-        bias = torch.full((max(self.states) + 1, len(rows)), -1e4)
-        for i, s in enumerate(leaf_state):
-            bias[s, i] = -n_left[i]
+        # target[leaf, column of the leaf's state] = the state the leaf goes to: every state's
+        # tree reaches exactly one leaf, so reached @ target holds each tree's verdict.
+        column = {s: i for i, s in enumerate(self.states)}
+        target = torch.zeros(len(rows), len(self.states))
+        for i, (s, nxt) in enumerate(zip(leaf_state, leaf_next, strict=True)):
+            target[i, column[s]] = float(nxt)
+        state_column = torch.zeros(max(self.states) + 1, dtype=torch.long)
+        state_column[self.states] = torch.arange(len(self.states))
         self._node_feature = torch.as_tensor(feats, dtype=torch.long)
         self._node_threshold = torch.as_tensor([_float32_at_most(t) for t in thrs], dtype=torch.float32)
         self._leaf_signs = signs
-        self._leaf_bias = bias
-        self._leaf_next_f = torch.as_tensor(leaf_next, dtype=torch.float32)
+        self._leaf_left_turns = n_left
+        self._leaf_target = target
+        self._state_column = state_column
+        self._layers = self.primitives.per_mode_layers()
+        # Error features of an imagined transition (module doc): 0 for the state whose
+        # primitive made it, +inf (no threshold is reached) for every other primitive.
+        imagined = torch.full((max(self.states) + 1, self.primitives.n_modes), float("inf"))
+        for s in self.states:
+            imagined[s, s] = 0.0
+        self._imagined_logratio = imagined
 
     # -- the model -------------------------------------------------------------------------
 
     def inputs(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(B, obs_dim), (B, act_dim) -> (B, n_in) standardised primitive input."""
+        if self._input_dims is not None:
+            obs = obs.index_select(1, self._input_dims)
         return torch.cat([(obs - self._mu_o) / self._sd_o, (action - self._mu_a) / self._sd_a], dim=-1)
 
     @torch.no_grad()
@@ -240,10 +258,11 @@ class FSM:
         """(B,) long current states (each one of ``states``), (B, n_features) -> (B,) long next states."""
         tests = (feats.index_select(1, self._node_feature) <= self._node_threshold).float()
         # tests @ signs = satisfied left turns - violated right turns on each leaf's path; it
-        # equals the path's number of left turns only at the leaf reached.
-        score = torch.addmm(self._leaf_bias.index_select(0, state), tests, self._leaf_signs)
-        # Exactly one leaf per row scores 0 (all others <= -1): a product picks its target.
-        return ((score > -0.5).float() @ self._leaf_next_f).long()
+        # equals the path's number of left turns only at the leaf reached. No argmax and no
+        # per-row bias: both cost more than the rest of the trees together.
+        reached = (tests @ self._leaf_signs == self._leaf_left_turns).float()
+        verdicts = reached @ self._leaf_target  # (B, n_states): every state's tree's next state
+        return verdicts.gather(1, self._state_column.index_select(0, state).unsqueeze(1)).squeeze(1).long()
 
     @torch.no_grad()
     def step(self, state: torch.Tensor, obs: torch.Tensor,
@@ -257,9 +276,12 @@ class FSM:
         Returns:
             next_obs (B, obs_dim) float32 and next_state (B,) long.
         """
-        delta = self.primitives.forward_grouped(self.inputs(obs, action), state)
+        delta = self.primitives.forward_grouped(self.inputs(obs, action), state, self._layers)
         next_obs = obs + delta * self._sd_d + self._mu_d
-        return next_obs, self.next_state(state, self.predicate_features(obs, action, next_obs))
+        parts = [obs, action, next_obs]
+        if self.features == "transition+errors":
+            parts.append(self._imagined_logratio.index_select(0, state))
+        return next_obs, self.next_state(state, torch.cat(parts, dim=-1))
 
     @torch.no_grad()
     def errors(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:

@@ -17,9 +17,10 @@
        offline episodes if it is empty), best-primitive labels, pruned, become the FSM's states
        and the targets of its predicate trees.
 
-``predict_modes(episode)`` runs the FSM along the real episode (``fsm.FSM.track``). Fitting and
-prediction run torch and BLAS on one thread; with a fixed ``seed`` the predictions are
-reproducible.
+``predict_modes(episode)`` labels a whole recorded episode with the fitted FSM, by ``decode``
+(``decoding`` module: ``"viterbi"`` by default, ``"segment"``, or ``"track"``, the causal run).
+Fitting and prediction run torch and BLAS on one thread; with a fixed ``seed`` the predictions
+are reproducible.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ from threadpoolctl import threadpool_limits
 
 from bench.episode import Episode, ModeDataset
 from methods.base import ModeMethod
+from methods.swmpo.decoding import DECODERS, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser, Transitions
 from methods.swmpo.fsm import FSM, constant_tree, format_fsm
 from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
@@ -85,6 +87,11 @@ class SWMPO(ModeMethod):
         counterfactual_weight: weight of other states' transitions in a state's tree
             (``synthesis`` module doc; 0 is the paper's in-state rows only).
         auto_candidates: the k tried by ``n_modes="auto"``.
+        obs_dims: observation dims the networks read (None: all); they predict every dim's
+            change. Per env, like hmm's ``obs_dims``: PointMass's positions carry no dynamics.
+        decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
+            ``"track"`` (``decoding`` module doc).
+        viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
         seed: seeds every stage.
     """
 
@@ -114,8 +121,14 @@ class SWMPO(ModeMethod):
         tree_min_samples_leaf: int = 10,
         counterfactual_weight: float = 0.3,
         auto_candidates: tuple[int, ...] = (2, 3, 4, 5, 6),
+        obs_dims: list | None = None,
+        decode: str = "viterbi",
+        viterbi_temperature: float = 0.5,
         seed: int = 0,
     ):
+        self.obs_dims = obs_dims
+        self.decode = decode
+        self.viterbi_temperature = viterbi_temperature
         self.n_modes = n_modes
         self.z_dim = z_dim
         self.eq1_width = eq1_width
@@ -154,6 +167,8 @@ class SWMPO(ModeMethod):
             return self._fit(dataset)
 
     def _fit(self, dataset: ModeDataset) -> SWMPO:
+        if self.decode not in DECODERS:
+            raise ValueError(f"decode must be one of {DECODERS}, got {self.decode!r}")
         times: dict[str, float] = {}
         clock = time.perf_counter()
 
@@ -164,9 +179,9 @@ class SWMPO(ModeMethod):
             clock = now
 
         off = Transitions.of(dataset.offline)
-        std = Standardiser.fit(off.obs, off.act, off.nxt)
+        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims)
         x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
-        enc = encoder_inputs(std.obs.transform(off.obs), std.act.transform(off.act), y)
+        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y)
         pairs = off.consecutive_pairs()
 
         # 1. Eq. 1
@@ -253,6 +268,8 @@ class SWMPO(ModeMethod):
             "primitive_errors": [None if np.isnan(v) else float(v) for v in np.diag(emat)],
             "error_matrix": [[None if np.isnan(v) else float(v) for v in row] for row in emat],
             "active_mode_sizes": np.bincount(np.concatenate(act_labels), minlength=k).tolist(),
+            "state_variances": state_variances(errors, pruned, k).tolist(),
+            "switch_rate": switch_rate(act_labels),
         }
         return self
 
@@ -260,8 +277,18 @@ class SWMPO(ModeMethod):
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
         obs, act, nxt = episode.transitions()
+        if len(act) == 0:
+            return np.zeros(0, dtype=np.int64)
         with _single_thread():
-            return self.fsm_.track(obs, act, nxt)
+            if self.decode == "track":
+                return self.fsm_.track(obs, act, nxt)
+            with torch.no_grad():
+                err = self.fsm_.errors(*(torch.as_tensor(np.asarray(v), dtype=torch.float32)
+                                         for v in (obs, act, nxt))).double().numpy()
+        if self.decode == "segment":
+            return decode_segment(err, self.fsm_.states, self.eps_, self.prune_max_len)
+        return decode_viterbi(err, self.fsm_.states, np.asarray(self.info_["state_variances"]),
+                              self.info_["switch_rate"], self.fsm_.obs_dim, self.viterbi_temperature)
 
     def run_info(self) -> dict[str, Any]:
         fsm_json = self.fsm_.to_json()

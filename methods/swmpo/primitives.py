@@ -46,14 +46,21 @@ class StackedMLP(nn.Module):
         """(N, n_in) -> (M, N, n_out): every primitive on every row."""
         return self.forward_stacked(x.unsqueeze(0).expand(self.n_modes, -1, -1))
 
-    def forward_grouped(self, x: torch.Tensor, mode: torch.Tensor) -> torch.Tensor:
-        """(N, n_in), (N,) long -> (N, n_out): row i through primitive ``mode[i]``."""
+    def per_mode_layers(self) -> list[tuple[tuple[torch.Tensor, ...], tuple[torch.Tensor, ...]]]:
+        """Per layer, the (weights, biases) of each mode as views (in-place training shows through)."""
+        return [(w.unbind(0), b.unbind(0)) for w, b in zip(self.weights, self.biases, strict=True)]
+
+    def forward_grouped(self, x: torch.Tensor, mode: torch.Tensor,
+                        layers: list | None = None) -> torch.Tensor:
+        """(N, n_in), (N,) long -> (N, n_out): row i through primitive ``mode[i]``.
+
+        ``layers``: ``per_mode_layers()`` kept by the caller; per-op overhead is what a grouped
+        step pays over a monolithic one, so a model stepped many times passes them once made.
+        """
         order = torch.argsort(mode, stable=True)
         counts = torch.bincount(mode, minlength=self.n_modes).tolist()
         chunks = torch.split(x.index_select(0, order), counts)
-        # One unbind per layer instead of one select per layer and mode: per-op overhead is
-        # what a grouped step pays over a monolithic one.
-        layers = [(w.unbind(0), b.unbind(0)) for w, b in zip(self.weights, self.biases, strict=True)]
+        layers = layers if layers is not None else self.per_mode_layers()
         outs = []
         last = len(layers) - 1
         for m, h in enumerate(chunks):
