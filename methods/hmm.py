@@ -4,8 +4,10 @@ Each transition t is the feature vector [o_t, a_t, o_{t+1} - o_t] (``include_obs
 o_t; ``obs_dims`` keeps only those observation dims in o_t and o_{t+1} - o_t, e.g. an env's
 velocities where positions carry no dynamics), standardised on the training data. The HMM is
 fitted with EM on all training episodes (offline and the unlabelled active budget) from
-``n_restarts`` random initialisations, keeping the one of highest log-likelihood; test episodes
-are decoded with Viterbi.
+``n_restarts`` random initialisations, keeping the one of highest log-likelihood. Test episodes
+are decoded with Viterbi (``decode="viterbi"``, reads the whole episode) or, for a causal
+comparison with SWMPO's FSM tracker, by forward filtering (``decode="filter"``: the state of
+transition t is the most probable one given transitions 0..t).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ import time
 
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
+from scipy.special import logsumexp
+from scipy.stats import multivariate_normal
 from sklearn.preprocessing import StandardScaler
 
 from bench.episode import Episode, ModeDataset, transition_features
@@ -32,8 +36,10 @@ class HMMModes(ModeMethod):
         n_restarts: int = 3,
         include_obs: bool = True,
         obs_dims: list | None = None,
+        decode: str = "viterbi",
         seed: int = 0,
     ):
+        self.decode = decode
         self.n_modes = n_modes
         self.covariance_type = covariance_type
         self.n_iter = n_iter
@@ -54,6 +60,8 @@ class HMMModes(ModeMethod):
         return np.hstack([obs_part, action_part, delta_part])
 
     def fit(self, dataset: ModeDataset) -> HMMModes:
+        if self.decode not in ("viterbi", "filter"):
+            raise ValueError(f"decode must be 'viterbi' or 'filter', got {self.decode!r}")
         start = time.perf_counter()
         episodes = dataset.episodes
         k = self._resolved_n_modes(dataset)
@@ -83,7 +91,23 @@ class HMMModes(ModeMethod):
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
         x = self.scaler_.transform(self._features([episode]))
-        return self.model_.predict(x).astype(np.int64)
+        if self.decode == "viterbi":
+            return self.model_.predict(x).astype(np.int64)
+        return self.filter_states(x)
+
+    def filter_states(self, x: np.ndarray) -> np.ndarray:
+        """(T, F) standardised features -> (T,) argmax of the forward (filtering) posterior."""
+        m = self.model_
+        log_lik = np.stack([multivariate_normal(m.means_[k], m.covars_[k], allow_singular=True).logpdf(x)
+                            for k in range(m.n_components)], axis=-1).reshape(len(x), -1)
+        log_a = np.log(np.maximum(m.transmat_, 1e-300))
+        alpha = np.log(np.maximum(m.startprob_, 1e-300)) + log_lik[0]
+        out = np.empty(len(x), dtype=np.int64)
+        out[0] = int(alpha.argmax())
+        for t in range(1, len(x)):
+            alpha = logsumexp(alpha[:, None] + log_a, axis=0) + log_lik[t]
+            out[t] = int(alpha.argmax())
+        return out
 
     def run_info(self) -> dict:
         return {
