@@ -24,7 +24,7 @@ from methods.swmpo.synthesis import fit_predicates
 torch.set_num_threads(1)
 
 TINY = {"eq1_epochs": 30.0, "primitive_epochs": 30.0, "refine_epochs": 10.0,
-        "min_steps": 150, "max_steps": 600}
+        "min_steps": 150, "max_steps": 600, "n_restarts": 1}
 
 
 def matched_accuracy(true: np.ndarray, pred: np.ndarray) -> float:
@@ -286,3 +286,15 @@ def test_auto_n_modes_picks_the_toy_count(toy_dataset):
     assert model.n_modes_ == 2 and sorted(scores) == [2, 3, 4]
     assert scores[2] > max(scores[3], scores[4])
     assert len(model.fsm_.states) <= 2
+
+
+def test_restarts_keep_the_one_whose_primitives_explain_best(toy_dataset, fitted):
+    model = SWMPO(seed=0, **{**TINY, "n_restarts": 2}).fit(toy_dataset)
+    errors = model.run_info()["restart_errors"]
+    assert len(errors) == 2 and errors[0] == pytest.approx(fitted.run_info()["restart_errors"][0])
+    offline = Transitions.of(toy_dataset.offline)
+    std = model.fsm_.standardiser
+    kept = model.fsm_.errors(*(torch.as_tensor(v, dtype=torch.float32) for v in
+                               (offline.obs, offline.act, offline.nxt))).min(dim=1).values.mean()
+    assert float(kept) == pytest.approx(min(errors), rel=1e-4)
+    assert std.input_dims is None

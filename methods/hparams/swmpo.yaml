@@ -24,6 +24,7 @@ default:
   tree_min_samples_leaf: 10
   decode: viterbi        # methods/swmpo/decoding.py; segment | track for the others
   viterbi_temperature: 0.5
+  n_restarts: 3           # stages 1-3 from 3 seeds, kept by offline primitive error
 toy-switching: {}
 pointmass:
   # Positions and the goal vector carry no dynamics (as for hmm); with them the primitives learn

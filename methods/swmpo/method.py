@@ -92,6 +92,10 @@ class SWMPO(ModeMethod):
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
+        n_restarts: stages 1-3 run from this many seeds (``seed + 7919 r``); the restart of lowest
+            mean best-primitive error on the offline transitions is kept. One Eq. 1 solution can
+            separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
+            0.60 accuracy), and that is visible without labels in the primitives' error.
         seed: seeds every stage.
     """
 
@@ -124,8 +128,10 @@ class SWMPO(ModeMethod):
         obs_dims: list | None = None,
         decode: str = "viterbi",
         viterbi_temperature: float = 0.5,
+        n_restarts: int = 3,
         seed: int = 0,
     ):
+        self.n_restarts = n_restarts
         self.obs_dims = obs_dims
         self.decode = decode
         self.viterbi_temperature = viterbi_temperature
@@ -162,43 +168,24 @@ class SWMPO(ModeMethod):
         steps = int(np.ceil(epochs * n_rows / (self.batch_size * n_modes)))
         return int(np.clip(steps, self.min_steps, self.max_steps))
 
-    def fit(self, dataset: ModeDataset) -> SWMPO:
-        with _single_thread():
-            return self._fit(dataset)
-
-    def _fit(self, dataset: ModeDataset) -> SWMPO:
-        if self.decode not in DECODERS:
-            raise ValueError(f"decode must be one of {DECODERS}, got {self.decode!r}")
-        times: dict[str, float] = {}
-        clock = time.perf_counter()
-
-        def lap(stage: str) -> None:
-            nonlocal clock
-            now = time.perf_counter()
-            times[stage] = round(now - clock, 3)
-            clock = now
-
-        off = Transitions.of(dataset.offline)
-        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims)
-        x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
-        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y)
-        pairs = off.consecutive_pairs()
-
+    def _structure(self, dataset: ModeDataset, off: Transitions, x: np.ndarray, y: np.ndarray,
+                   enc: np.ndarray, pairs: np.ndarray, seed: int, lap) -> dict[str, Any]:
+        """Stages 1-3 from one seed: Eq. 1, k-means on z, primitives with hard-EM refinement."""
         # 1. Eq. 1
         eq1 = train_mode_inference(enc, x, y, pairs, z_dim=self.z_dim, width=self.eq1_width,
                                    depth=self.eq1_depth, beta=self.beta, predictor=self.eq1_predictor,
                                    steps=self._steps(self.eq1_epochs, len(pairs), 1),
-                                   batch_size=self.batch_size, lr=self.lr, seed=self.seed)
+                                   batch_size=self.batch_size, lr=self.lr, seed=seed)
         z = soft_modes(eq1.model, enc)[pairs]
         lap("mode_inference")
 
         # 2. k-means: z of transition t - 1 labels transition t
         auto_scores = None
         if self.n_modes == "auto":
-            k, auto_scores = choose_n_modes(z, self.auto_candidates, self.seed)
+            k, auto_scores = choose_n_modes(z, self.auto_candidates, seed)
         else:
             k = self._resolved_n_modes(dataset)
-        cluster, _ = kmeans_modes(z, k, self.seed)
+        cluster, _ = kmeans_modes(z, k, seed)
         labels = np.zeros(len(off), dtype=np.int64)
         labels[pairs + 1] = cluster
         firsts = off.starts[:-1]
@@ -209,21 +196,54 @@ class SWMPO(ModeMethod):
         # 3. primitives, then hard-EM refinement
         net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
                                self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr,
-                               self.seed)
+                               seed)
         errors = transition_errors(net, x, y)
         for r in range(self.refine_rounds):
             labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
             net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
-                                   batch_size=self.batch_size,
-                                   lr=self.lr, seed=self.seed + 1 + r, net=net)
+                                   batch_size=self.batch_size, lr=self.lr, seed=seed + 1 + r, net=net)
             errors = transition_errors(net, x, y)
         if self.refine_rounds:
             labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
+        present = np.bincount(labels, minlength=k) > 0
+        errors = np.where(present[None, :], errors, _NO_DATA)  # a primitive without data never wins
         lap("primitives")
+        return {"eq1": eq1, "k": k, "auto_scores": auto_scores, "kmeans_labels": kmeans_labels,
+                "labels": labels, "net": net, "errors": errors}
+
+    def fit(self, dataset: ModeDataset) -> SWMPO:
+        with _single_thread():
+            return self._fit(dataset)
+
+    def _fit(self, dataset: ModeDataset) -> SWMPO:
+        if self.decode not in DECODERS:
+            raise ValueError(f"decode must be one of {DECODERS}, got {self.decode!r}")
+        times: dict[str, float] = {}
+        clock = time.perf_counter()
+
+        def lap(stage: str) -> None:  # restarts add up per stage
+            nonlocal clock
+            now = time.perf_counter()
+            times[stage] = round(times.get(stage, 0.0) + now - clock, 3)
+            clock = now
+
+        off = Transitions.of(dataset.offline)
+        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims)
+        x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
+        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y)
+        pairs = off.consecutive_pairs()
+
+        # Stages 1-3 from n_restarts seeds; the restart whose primitives explain the offline
+        # transitions best (mean best-primitive error) is kept.
+        runs = [self._structure(dataset, off, x, y, enc, pairs, self.seed + 7919 * r, lap)
+                for r in range(max(int(self.n_restarts), 1))]
+        restart_errors = [float(run["errors"].min(axis=1).mean()) for run in runs]
+        best = runs[int(np.argmin(restart_errors))]
+        eq1, k, auto_scores = best["eq1"], best["k"], best["auto_scores"]
+        kmeans_labels, labels, net, errors = best["kmeans_labels"], best["labels"], best["net"], best["errors"]
 
         # 4. pruning
         present = np.bincount(labels, minlength=k) > 0
-        errors = np.where(present[None, :], errors, _NO_DATA)  # a primitive without data never wins
         emat = error_matrix(errors, labels, k)
         eps = float(self.eps) if self.eps is not None else default_eps(errors[:, present], self.eps_quantile)
         pruned = np.concatenate([prune_labels(lab, err, eps, self.prune_max_len)
@@ -252,6 +272,7 @@ class SWMPO(ModeMethod):
         self.info_ = {
             "n_modes": k,
             "auto_silhouette": auto_scores,
+            "restart_errors": restart_errors,
             "eps": eps,
             "eps_source": "given" if self.eps is not None else
             f"sqrt(q{self.eps_quantile:g}(runner-up / best primitive error)) - 1",
