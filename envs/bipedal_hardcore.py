@@ -41,6 +41,24 @@ Entries 29..31 make reward and termination exact functions of (o, a, o'): ``prog
 the hull touched the ground or left the terrain on the left (reward -100, terminated);
 ``finished`` = 1 past the finish line (terminated). No absolute position is observed.
 
+Dynamics entries and how distinct the modes are. ``env.dynamics_dims`` = 0..13, the walker's own
+state (hull angle, angular velocity, vx, vy; per leg hip and knee angle and speed, contact); the
+lidar and rear ranges change with the terrain's geometry as the walker moves (as lidar-racing's
+LiDAR does), ``progress`` repeats vx and ``fallen``/``finished`` are flags. All four terrains are
+the same rigid Box2D ground with the same friction: they differ only in geometry, and the geometry
+is in the observation, so the mode is a property of o rather than of the map (o, a) -> o'. Measured
+(forests as in ``bench.diagnostics``; 300 offline episodes per variant, 30 active episodes): the mode
+follows from o alone with accuracy 0.96; a forest for o' - o on dims 0..13 has the same error without
+the mode as with it as an extra input (0.314/0.398/0.288/0.307 vs 0.314/0.397/0.286/0.307 for
+grass/stump/stairs/pit), and one forest on all modes predicts each mode at least as well as that
+mode's own forest (own 0.321/0.428/0.372/0.382). So per-mode forward models are only weakly
+distinct (own error 0.80 to 1.26 times the best other model's at the quick budget, where the suite
+asks < 0.7), and the contract test of distinctness is an expected failure for this env. Labelling
+by the terrain under the hull's whole length, under the feet or under hull and feet, labelling by
+o_{t+1}, five times the data, balanced mode samples, and behaviour policies with more action noise
+or obstacle-heavy starts were measured too: in each, some mode's own model was at best 0.97 times
+the best other model's error (see ``WEAK_DISTINCTNESS`` in tests/test_envs.py).
+
 Task: gymnasium's: walk right. Reward ``130/30 * dx - 5 (|angle'| - |angle|) - 0.028 sum|a|``, or
 -100 on a fall; a fall or reaching the end terminates.
 
@@ -81,6 +99,7 @@ FINISH_X = (bw.TERRAIN_LENGTH - bw.TERRAIN_GRASS) * bw.TERRAIN_STEP
 TORQUE_COST = 0.00035 * bw.MOTORS_TORQUE
 PROGRESS, FALLEN, FINISHED = 29, 30, 31  # observation indices of the added entries
 OBS_DIM = 32
+DYNAMICS_DIMS = tuple(range(14))  # gymnasium's hull and joint entries; not the lidar (14..23) or ours
 
 
 class Terrain(NamedTuple):
@@ -218,6 +237,10 @@ class BipedalHardcoreEnv(bw.BipedalWalker, RecordConstructorArgs):
         self.surface = np.zeros(bw.TERRAIN_LENGTH * 8)
         self.start_kind = 0
         self._in_reset = False
+        # The walker's own state (hull angle and velocities, joint angles and speeds, contacts): the
+        # lidar and rear rangefinders change with the terrain's geometry as the walker moves, as the
+        # LiDAR ranges of lidar-racing do, so forward-model diagnostics leave them out.
+        self.dynamics_dims = DYNAMICS_DIMS
 
     # -- labels ---------------------------------------------------------------------------------
     def mode_at(self, x: float) -> int:

@@ -106,6 +106,15 @@ def test_mode_is_the_column_under_the_hull_when_the_action_is_taken():
             break
 
 
+def test_dynamics_dims_are_the_walkers_own_state():
+    from bench.diagnostics import dynamics_dims
+
+    env = gym.make("modebench/BipedalHardcore-v0", disable_env_checker=True)
+    dims = dynamics_dims(env)
+    assert tuple(dims) == tuple(range(14))  # hull, joints, contacts; no lidar (14..23) or added entries
+    env.close()
+
+
 def test_start_positions_follow_start_mix():
     env = BipedalHardcoreEnv(start_mix=(0, 0, 0, 1), start_lead=0)
     for seed in range(10):

@@ -103,10 +103,17 @@ def test_modes_identifiable_from_single_transitions(spec):
     assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), scores
 
 
-# Measured, not assumed away: the terrain under the hull changes few one-step dynamics (the joints
-# move alike on every terrain); per-mode forests beat the others by 2-50%, not the 30% asked
-# (quick budget, hull dims 0-3: grass 0.53 vs 0.83, pit 0.77 on the grass model vs 1.33 on its own).
-WEAK_DISTINCTNESS = {"bipedal-hardcore": "terrain-under-hull modes are only weakly distinct in one-step dynamics"}
+# Measured, not assumed away: bipedal-hardcore's terrains are one rigid ground of one friction that
+# differ only in geometry, which the observation shows (the mode follows from o alone with accuracy
+# 0.96), so the mode adds nothing to a forward model: a forest for o' - o (dims 0..13, the walker's
+# own state, ``env.dynamics_dims``) errs as much with the mode as an input as without, and one forest
+# on all modes is at least as good on each as that mode's own. Own error over the best other model's,
+# on this test's data and on ``bench diagnose --profile quick``'s: grass 0.83 and 0.80, stump 1.03
+# and 0.91, stairs 1.04 and 0.96, pit 1.26 and 1.00, where < 0.7 is asked. Other labels (terrain
+# under the whole hull, under the feet), 5x data, balanced samples and noisier or obstacle-heavy
+# behaviour did not bring every mode below 0.97. See the env's card.
+WEAK_DISTINCTNESS = {"bipedal-hardcore": "terrains differ only in observed geometry; own-mode forest errors are "
+                                         "0.8-1.3x the best other mode's, not < 0.7x"}
 
 
 @pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=WEAK_DISTINCTNESS[s.id], strict=False))

@@ -11,7 +11,10 @@ Three decoders, by what they read:
     synthesis labels on the active budget. ``temperature`` weights the emissions: below 1 it
     discounts dims that repeat one another (PointMass's position and goal vector change by the
     same step as its velocity). Choice, not in the paper, which scores FSM states: hmm decodes
-    with Viterbi, and a causal tracker is one step late at every switch.
+    with Viterbi, and a causal tracker is one step late at every switch. Reading the predicate
+    trees as the transition model instead (``(1 - l) [tree says j] + l * sticky``) changed
+    nothing measurable (PointMass seeds 0-2: 0.9961 at l = 0.5 and 0.9, toy 0.9998 / 1.0000),
+    so the chain stays the simple one.
 ``"segment"``: the labelling of synthesis: best primitive among the FSM's states, then pruning
     with the fitted eps (the paper's partition step applied to the episode).
 ``"track"``: the FSM run causally (``fsm.FSM.track``), as a filter.
