@@ -97,13 +97,21 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int], profile: s
             if "modes" not in method.capabilities:
                 raise ValueError(f"method {method.id!r} has no 'modes' capability")
             check_extra(method.id, method.extra)
-            params = resolve(method.id, env.id, per_method[method.id])
-            if "n_modes" in params and params["n_modes"] is None:
-                params["n_modes"] = env.n_modes
+            params = run_params(method.id, env.id, per_method[method.id])
             for seed in seeds:
                 specs.append(RunSpec(method.id, env.id, seed, profile, params,
                                      protocol.protocol_params(env.id, profile, seed)))
     return specs
+
+
+def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The hyperparameters a run records: resolved, with ``n_modes: None`` as the env's count."""
+    from envs import ENVS
+
+    params = resolve(method_id, env_id, overrides)
+    if "n_modes" in params and params["n_modes"] is None:
+        params["n_modes"] = ENVS.spec(env_id).n_modes
+    return params
 
 
 @contextlib.contextmanager

@@ -20,23 +20,51 @@ def config_hash(params: dict) -> str:
     return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
 
 
+def settings(method: str, env: str, params: dict) -> str:
+    """The hyperparameters that differ from today's defaults for (method, env), as ``k=v;...``.
+
+    ``default`` when none differ; ``?`` when the method or its defaults can no longer be resolved.
+    """
+    from bench.harness import run_params
+
+    try:
+        defaults = run_params(method, env)
+    except Exception:  # a record of a method since removed or renamed
+        return "?"
+    defaults = json.loads(json.dumps(defaults))  # as a record stores them: tuples are lists
+
+    def text(v):
+        return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
+
+    diff = [f"{k}={text(v)}" for k, v in sorted(params.items()) if defaults.get(k, object()) != v]
+    return ";".join(diff) or "default"
+
+
 def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
-    """One row per (env, method, profile, config): n_seeds and mean/std of each metric over seeds."""
-    rows = [
-        {"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
-         "seed": r.seed, **r.metrics}
-        for r in records.load(results_dir)
-        if r.status == "ok" and "levenshtein_accuracy" in r.metrics
-    ]
+    """One row per (env, method, profile, config): n_seeds and mean/std of each metric over seeds.
+
+    ``config`` hashes the run's hyperparameters; ``settings`` names those that differ from the
+    method's current defaults for the env (``--set`` overrides, or an older yaml).
+    """
+    labels: dict[tuple[str, str, str], str] = {}
+    rows = []
+    for r in records.load(results_dir):
+        if r.status != "ok" or "levenshtein_accuracy" not in r.metrics:
+            continue
+        config = config_hash(r.params)
+        if (r.method, r.env, config) not in labels:
+            labels[(r.method, r.env, config)] = settings(r.method, r.env, r.params)
+        rows.append({"env": r.env, "method": r.method, "profile": r.profile, "config": config,
+                     "settings": labels[(r.method, r.env, config)], "seed": r.seed, **r.metrics})
     keys = [k for k in (*METRIC_KEYS, *EXTRA_KEYS)]
-    columns = ["env", "method", "profile", "config", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
+    columns = ["env", "method", "profile", "config", "settings", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
         + [f"levenshtein_accuracy_{s}" for s in ("iqm", "ci_low", "ci_high")]
     if not rows:
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame(rows)
     # A seed re-run under the same config keeps its last record.
     frame = frame.drop_duplicates(["env", "method", "profile", "config", "seed"], keep="last")
-    grouped = frame.groupby(["env", "method", "profile", "config"], sort=True)
+    grouped = frame.groupby(["env", "method", "profile", "config", "settings"], sort=True)
     table = grouped.size().rename("n_seeds").to_frame()
     for key in keys:
         if key in frame:

@@ -25,7 +25,11 @@ default:
   decode: viterbi        # methods/swmpo/decoding.py; segment | track for the others
   viterbi_temperature: 0.5
   n_restarts: 3           # stages 1-3 from 3 seeds, kept by offline primitive error
-toy-switching: {}
+toy-switching:
+  # A switching linear system: linear primitives (no hidden layer), the model class of the env and
+  # of hmm/arhmm here. Quick, 5 seeds: 0.9999 mean levenshtein accuracy; with the default MLPs 0.9997
+  # (their few errors are single steps near the active layout's boundary, where the MLPs extrapolate).
+  primitive_depth: 0
 pointmass:
   # Positions and the goal vector carry no dynamics (as for hmm); with them the primitives learn
   # each mode only where the offline layouts put it (quick, seeds 0-2, best-primitive labels on

@@ -1,0 +1,35 @@
+"""Leaderboard rows: one per configuration, labelled by what differs from the defaults."""
+
+from __future__ import annotations
+
+import json
+
+from bench.harness import run_params
+from bench.leaderboard import config_hash, mode_id_table, settings
+from bench.records import RunRecord
+
+
+def _record(method: str, params: dict, seed: int, acc: float) -> str:
+    return RunRecord(run_id=f"{method}-{seed}-{config_hash(params)}", method=method, env="pointmass", seed=seed,
+                     profile="quick", status="ok", error=None, metrics={"levenshtein_accuracy": acc},
+                     params=params, protocol={}, wall_time_s=1.0, started_at="", version="0",
+                     git_commit="x").to_json()
+
+
+def test_settings_name_what_differs_from_the_defaults():
+    defaults = json.loads(json.dumps(run_params("swmpo", "pointmass")))
+    assert settings("swmpo", "pointmass", defaults) == "default"
+    assert settings("swmpo", "pointmass", {**defaults, "decode": "track"}) == "decode=track"
+    assert settings("hmm", "pointmass", {**run_params("hmm", "pointmass"), "obs_dims": None}) == "obs_dims=null"
+    assert settings("no-such-method", "pointmass", {}) == "?"
+
+
+def test_rows_split_by_configuration(tmp_path):
+    base = json.loads(json.dumps(run_params("swmpo", "pointmass")))
+    track = {**base, "decode": "track"}
+    lines = [_record("swmpo", p, s, a) for p, accs in ((base, (0.99, 0.98)), (track, (0.9, 0.8)))
+             for s, a in enumerate(accs)]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    table = mode_id_table(tmp_path).set_index("settings")
+    assert table.loc["default", "n_seeds"] == 2 and abs(table.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
+    assert abs(table.loc["decode=track", "levenshtein_accuracy_mean"] - 0.85) < 1e-9
