@@ -57,7 +57,8 @@ def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
         rows.append({"env": r.env, "method": r.method, "profile": r.profile, "config": config,
                      "settings": labels[(r.method, r.env, config)], "seed": r.seed, **r.metrics})
     keys = [k for k in (*METRIC_KEYS, *EXTRA_KEYS)]
-    columns = ["env", "method", "profile", "config", "settings", "n_seeds"] + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
+    columns = ["env", "method", "profile", "config", "settings", "n_seeds"] \
+        + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
         + [f"levenshtein_accuracy_{s}" for s in ("iqm", "ci_low", "ci_high")]
     if not rows:
         return pd.DataFrame(columns=columns)

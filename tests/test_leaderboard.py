@@ -31,5 +31,6 @@ def test_rows_split_by_configuration(tmp_path):
              for s, a in enumerate(accs)]
     (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
     table = mode_id_table(tmp_path).set_index("settings")
-    assert table.loc["default", "n_seeds"] == 2 and abs(table.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
+    assert table.loc["default", "n_seeds"] == 2
+    assert abs(table.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
     assert abs(table.loc["decode=track", "levenshtein_accuracy_mean"] - 0.85) < 1e-9
