@@ -13,7 +13,7 @@ default:
   refine_rounds: 3
   refine_epochs: 15.0
   min_steps: 300
-  max_steps: 3000
+  max_steps: 8000       # 3000 undertrained Eq. 1 at 100k transitions (benchmarks/swmpo_perf.py: 0.920 vs 0.998)
   batch_size: 256
   lr: 0.001
   eps: null            # null: derived from the errors between primitives (pruning.default_eps)

@@ -114,7 +114,7 @@ class SWMPO(ModeMethod):
         refine_rounds: int = 3,
         refine_epochs: float = 15.0,
         min_steps: int = 300,
-        max_steps: int = 3000,
+        max_steps: int = 8000,
         batch_size: int = 256,
         lr: float = 1e-3,
         eps: float | None = None,
