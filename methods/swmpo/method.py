@@ -10,7 +10,14 @@
        transition by its best primitive and continue training on the new labels. On PointMass
        k-means on z matched the true modes on 73% of transitions and three rounds raised the
        primitives' labelling to 94%; the rounds relabel without pruning because pruning inside
-       the loop erased toy-switching's genuinely short visits and the loop then drifted.
+       the loop erased toy-switching's genuinely short visits and the loop then drifted (with
+       pruning in the loop PointMass fell from 0.996 to 0.980, quick seeds 0-2).
+    Stages 1-3 run ``n_restarts`` times from different seeds; the restart whose primitives
+    explain the offline transitions best is kept (an unlabelled criterion: a partition that
+    lumps two modes into one primitive leaves that primitive a large error).
+    ``obs_dims`` restricts what the networks read (not what they predict): on PointMass the
+    positions carry no dynamics, and primitives that read them learnt each mode only where the
+    offline layouts put it (best-primitive labels on the held-out layout 0.959 -> 0.993).
     4. ``pruning``: eps (given, or derived from the errors between primitives) and the
        pruned offline partition, reported in ``run_info``.
     5. ``synthesis``: on ``dataset.active`` (the protocol's unlabelled active-variant budget; the
