@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -219,8 +220,7 @@ def test_decoders_viterbi_segment_and_track(fitted, toy_test):
     true = np.concatenate([e.transition_modes for e in toy_test])
 
     def decoded(decode: str) -> np.ndarray:
-        model = SWMPO(**{**fitted.get_params(), "decode": decode})
-        model.__dict__.update({k: v for k, v in fitted.__dict__.items() if k.endswith("_")})
+        model = copy.copy(fitted).set_params(decode=decode)
         return np.concatenate([model.predict_modes(e) for e in toy_test])
 
     tracked = np.concatenate([fitted.fsm_.track(*e.transitions()) for e in toy_test])

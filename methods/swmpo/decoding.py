@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from methods.swmpo.synthesis import active_labels
+from methods.swmpo.synthesis import active_labels, mask_errors
 
 DECODERS = ("viterbi", "segment", "track")
 
@@ -83,4 +83,4 @@ def decode_segment(errors: np.ndarray, states: list[int], eps: float, max_len: i
     """(T, M) primitive errors of one episode -> (T,) best primitive among ``states``, pruned."""
     allowed = np.zeros(errors.shape[1], dtype=bool)
     allowed[states] = True
-    return active_labels([np.where(allowed[None, :], errors, 1e12)], eps, allowed, max_len)[0]
+    return active_labels([mask_errors(errors, allowed)], eps, allowed, max_len)[0]

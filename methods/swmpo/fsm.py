@@ -189,6 +189,7 @@ class FSM:
         self._mu_a = torch.as_tensor(standardiser.act.mean, dtype=f32)
         self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
         self._mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
+        self._layers = primitives.per_mode_layers()  # views, made once: step runs many times
         self._sd_d = torch.as_tensor(standardiser.delta.std, dtype=f32)
         self._compile()
 
@@ -225,7 +226,6 @@ class FSM:
         self._leaf_left_turns = n_left
         self._leaf_target = target
         self._state_column = state_column
-        self._layers = self.primitives.per_mode_layers()
         # Error features of an imagined transition (module doc): 0 for the state whose
         # primitive made it, +inf (no threshold is reached) for every other primitive.
         imagined = torch.full((max(self.states) + 1, self.primitives.n_modes), float("inf"))
@@ -247,9 +247,7 @@ class FSM:
         """(B, n_features) float32 features the predicates read (see module doc)."""
         parts = [obs, action, next_obs]
         if self.features == "transition+errors":
-            target = (next_obs - obs - self._mu_d) / self._sd_d
-            pred = self.primitives.forward_all(self.inputs(obs, action))
-            logerr = torch.log(((pred - target) ** 2).mean(dim=-1).T + 1e-6)
+            logerr = torch.log(self.errors(obs, action, next_obs) + 1e-6)
             parts.append(logerr - logerr.min(dim=1, keepdim=True).values)
         return torch.cat(parts, dim=-1).float()
 

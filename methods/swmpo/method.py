@@ -51,9 +51,7 @@ from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_
 from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
-from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives
-
-_NO_DATA = 1e12
+from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives, mask_errors
 
 
 @contextlib.contextmanager
@@ -213,7 +211,7 @@ class SWMPO(ModeMethod):
         if self.refine_rounds:
             labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
         present = np.bincount(labels, minlength=k) > 0
-        errors = np.where(present[None, :], errors, _NO_DATA)  # a primitive without data never wins
+        errors = mask_errors(errors, present)  # a primitive without data never wins
         lap("primitives")
         return {"eq1": eq1, "k": k, "auto_scores": auto_scores, "kmeans_labels": kmeans_labels,
                 "labels": labels, "net": net, "errors": errors}
@@ -261,7 +259,7 @@ class SWMPO(ModeMethod):
         act_eps = dataset.active or dataset.offline
         act = Transitions.of(act_eps)
         act_err = transition_errors(net, std.inputs(act.obs, act.act), std.target(act.obs, act.nxt))
-        act_err = np.where(present[None, :], act_err, _NO_DATA)
+        act_err = mask_errors(act_err, present)
         act_labels = active_labels(act.split(act_err), eps, present, self.prune_max_len)
         fsm0 = FSM(net, std, list(range(k)), {s: constant_tree(s) for s in range(k)}, self.predicate_features)
         with torch.no_grad():

@@ -37,6 +37,13 @@ from sklearn.tree import DecisionTreeClassifier
 from methods.swmpo.fsm import constant_tree, tree_to_dict
 from methods.swmpo.pruning import prune_labels
 
+NO_DATA = 1e12  # the error of a primitive that may not be chosen: it never wins, nor sets a minimum
+
+
+def mask_errors(errors: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    """(T, M) errors with the columns of primitives not ``allowed`` (bool (M,)) set to ``NO_DATA``."""
+    return np.where(np.asarray(allowed)[None, :], errors, NO_DATA)
+
 
 def label_by_primitives(errors: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
     """(T, M) errors -> (T,) index of the best primitive, among ``allowed`` (bool (M,)) if given."""
