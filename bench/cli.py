@@ -11,11 +11,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from bench import suite
+from bench.data import collect
 from bench.hparams import HParamError, parse_overrides
 from bench.registry import UnknownIdError
-from bench.specs import PROFILES
+from bench.specs import CAPABILITIES, check_profile, check_seeds
 
 DEFAULT_RESULTS = "results"
+HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}  # printed per finished run
 
 
 class UsageError(Exception):
@@ -34,16 +37,13 @@ def _progress(iterable, **kwargs):
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from envs import ENVS
-    from methods import METHODS
-
     if args.what == "envs":
         rows = [{"id": s.id, "gym_id": s.gym_id, "modes": list(s.mode_names),
                  "offline_variants": list(s.offline_variants), "active_variant": s.active_variant[0],
-                 "description": s.description} for s in ENVS]
+                 "description": s.description} for s in suite.envs()]
     else:
         rows = [{"id": s.id, "capabilities": list(s.capabilities), "sees_labels": s.sees_labels,
-                 "extra": s.extra, "description": s.description} for s in METHODS]
+                 "extra": s.extra, "description": s.description} for s in suite.methods()]
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
@@ -53,36 +53,32 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _seeds(args: argparse.Namespace, default: int) -> list[int]:
+def _seeds(args: argparse.Namespace) -> list[int] | None:
+    """The explicit seeds, or None for each env's profile seed count."""
     if args.seed is not None:
-        return list(args.seed)
-    n = args.seeds if args.seeds is not None else default
-    if n < 1:
-        raise UsageError("--seeds must be at least 1")
-    return list(range(n))
-
-
-def _check_profile(profile: str) -> None:
-    if profile not in PROFILES:
-        raise UsageError(f"unknown profile {profile!r}; choose from {', '.join(PROFILES)}")
+        seeds = list(args.seed)
+    elif args.seeds is not None:
+        if args.seeds < 1:
+            raise UsageError("--seeds must be at least 1")
+        seeds = list(range(args.seeds))
+    else:
+        return None
+    check_seeds(seeds)
+    return seeds
 
 
 def cmd_collect(args: argparse.Namespace) -> int:
     from bench import protocol
     from bench.data import mode_shares
-    from envs import ENVS
 
-    _check_profile(args.profile)
-    specs = [ENVS.spec(e) for e in args.env]
-    if any(seed < 0 for seed in _seeds(args, 1)):
-        raise UsageError("seeds must be non-negative integers")
+    check_profile(args.profile)
+    specs = [suite.envs().spec(e) for e in args.env]
     for spec in specs:
-        for seed in _seeds(args, 1):
-            params = protocol.protocol_params(spec.id, args.profile, seed)
-            groups = protocol.data_requests(spec.id, params)
+        for seed in _seeds(args) or [0]:
+            groups = protocol.data_requests(spec.id, protocol.protocol_params(spec.id, args.profile, seed))
             requests = [r for rs in groups.values() for r in rs]
-            loaded = {r: protocol.load(r) for r in _progress(requests, desc=f"collect {spec.id} seed {seed}",
-                                                            unit="dataset")}
+            loaded = {r: collect(r) for r in _progress(requests, desc=f"collect {spec.id} seed {seed}",
+                                                       unit="dataset")}
             offline = [ep for r in groups["offline"] for ep in loaded[r]]
             rows = [(f"{r.variant} seed {r.seed}", loaded[r]) for r in requests] + [("offline (pooled)", offline)]
             for label, episodes in rows:
@@ -95,20 +91,14 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from bench import records
-    from bench.executors import EXECUTORS, execute
+    from bench.executors import check_executor, execute
     from bench.harness import make_specs, prepare_data
-    from envs import ENVS
 
-    _check_profile(args.profile)
-    if args.executor not in EXECUTORS:
-        raise UsageError(f"unknown executor {args.executor!r}; choose from {', '.join(EXECUTORS)}")
+    check_executor(args.executor)
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be at least 1")
     overrides = parse_overrides(args.set or [])
-    specs = []
-    for env in args.env:
-        seeds = _seeds(args, ENVS.spec(env).budget(args.profile).n_seeds)
-        specs += make_specs(args.method, [env], seeds, args.profile, overrides)
+    specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task)
     results = Path(args.results)
     done = records.completed_ids(results)
     todo = [s for s in specs if s.run_id not in done]
@@ -120,29 +110,25 @@ def cmd_run(args: argparse.Namespace) -> int:
     for record in _progress(execute(todo, args.executor, args.workers), total=len(todo), desc="runs", unit="run"):
         records.append(record, results)
         failed += record.status != "ok"
-        score = record.metrics.get("levenshtein_accuracy")
-        detail = f"levenshtein_accuracy={score:.4f}" if score is not None else record.error
-        print(f"{record.status:<6} {record.run_id:<44} {record.wall_time_s:7.1f}s  {detail}", flush=True)
+        key = HEADLINE[record.task]
+        score = record.metrics.get(key)
+        detail = f"{key}={score:.4f}" if score is not None else record.error
+        print(f"{record.status:<6} {record.run_id:<52} {record.wall_time_s:7.1f}s  {detail}", flush=True)
     print(f"{len(todo)} run(s) done, {failed} failed; records in {records.records_path(results)}")
     return 1 if failed else 0
 
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     from bench import diagnostics, protocol
-    from bench.rollout import make_env
-    from envs import ENVS
+    from bench.hparams import env_dynamics_dims
 
-    _check_profile(args.profile)
-    specs = [ENVS.spec(e) for e in args.env]
+    check_profile(args.profile)
+    specs = [suite.envs().spec(e) for e in args.env]
     for spec in specs:
-        params = protocol.protocol_params(spec.id, args.profile, args.seed)
-        groups = protocol.data_requests(spec.id, params)
-        offline = [ep for r in groups["offline"] for ep in protocol.load(r)]
-        active = [ep for r in groups["test"] for ep in protocol.load(r)]
+        groups = protocol.load(spec.id, protocol.protocol_params(spec.id, args.profile, args.seed))
+        offline, active = protocol.pooled(groups["offline"]), protocol.pooled(groups["test"])
         ident = diagnostics.identifiability(offline, active)
-        env = make_env(spec.id, spec.active_variant[0])
-        dims = diagnostics.dynamics_dims(env)
-        env.close()
+        dims = env_dynamics_dims(spec.id)
         print(f"{spec.id}: identifiability {ident['accuracy']:.3f} (forest {ident['forest']:.3f}, "
               f"qda {ident['qda']:.3f}; majority share {ident['majority_share']:.3f}; "
               f"{sum(len(e) for e in offline)} offline, {sum(len(e) for e in active)} active transitions)")
@@ -153,32 +139,38 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
-    from bench.leaderboard import mode_id_table, write_mode_id
+    from bench.leaderboard import BOARDS, write
 
-    out = write_mode_id(args.results, args.out) if args.out else write_mode_id(args.results)
-    table = mode_id_table(args.results)
-    shown = ["env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean", "levenshtein_accuracy_std",
-             "accuracy_mean", "fit_time_s_mean"]
-    if len(table):
-        print(table[[c for c in shown if c in table]].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
-    print(f"wrote {out} ({len(table)} rows)")
+    shown = {"modes": ["env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean",
+                       "levenshtein_accuracy_std", "accuracy_mean", "fit_time_s_mean"],
+             "control": ["env", "method", "profile", "n_seeds", "final_eval_return_iqm", "final_eval_return_mean",
+                         "final_eval_return_ci_low", "final_eval_return_ci_high", "auc_eval_return_iqm"]}
+    written = 0
+    for task in BOARDS:
+        out, table = write(task, args.results, args.out) if args.out else write(task, args.results)
+        if len(table):
+            print(table[[c for c in shown[task] if c in table]].to_string(
+                index=False, float_format=lambda v: f"{v:.3f}"))
+            print(f"wrote {out} ({len(table)} rows)")
+            written += 1
+    if not written:
+        raise UsageError(f"no complete ok record in {Path(args.results) / 'records.jsonl'}; nothing written")
     return 0
 
 
 def cmd_show(args: argparse.Namespace) -> int:
     from bench import records
-    from bench.registry import load_entry_point
-    from methods import METHODS
+    from bench.hparams import method_class
 
     record = records.find(args.results, args.run_id)
     if record is None:
         raise UsageError(f"no run {args.run_id!r} in {records.records_path(args.results)}")
     summary: dict[str, Any] = {k: getattr(record, k) for k in
-                               ("run_id", "method", "env", "seed", "profile", "status", "error", "metrics",
-                                "params", "wall_time_s", "started_at", "git_commit")}
+                               ("run_id", "method", "env", "task", "seed", "profile", "status", "error",
+                                "metrics", "params", "settings", "wall_time_s", "started_at", "git_commit")}
     print(json.dumps(summary, indent=2, sort_keys=False))
-    if record.method in METHODS:
-        describe = getattr(load_entry_point(METHODS.spec(record.method).entry_point), "describe_run", None)
+    if record.method in suite.methods():
+        describe = getattr(method_class(record.method), "describe_run", None)
         if describe is not None and record.info:
             print(describe(record.info))
     return 0
@@ -217,12 +209,14 @@ def build_parser() -> argparse.ArgumentParser:
     seeds(p)
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a hyperparameter (METHOD.KEY=VALUE targets one method)")
+    p.add_argument("--task", action="append", choices=list(CAPABILITIES),
+                   help="run only this task (repeatable; default: every task each method has)")
     p.add_argument("--workers", type=int, help="parallel runs (default: the machine's cores)")
     p.add_argument("--executor", default="local", help="local (default) or ray")
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("leaderboard", help="write leaderboards/mode_id.csv from the records")
+    p = sub.add_parser("leaderboard", help="write leaderboards/mode_id.csv and rl.csv from the records")
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.add_argument("--out", help="output folder (default: the suite's leaderboards/)")
     p.set_defaults(func=cmd_leaderboard)

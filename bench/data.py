@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import os
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from bench import suite
 from bench.episode import Episode
 from bench.rollout import make_env, rollout
 
@@ -33,14 +35,24 @@ def _use_root() -> Path:
     return root
 
 
-def policy_name(env_id: str) -> str:
-    from envs import ENVS
+@dataclass(frozen=True)
+class DataRequest:
+    """One dataset to collect: the cache key."""
 
-    return ENVS.spec(env_id).behaviour_policy.rsplit(":", 1)[-1].replace("_", "")
+    env: str
+    variant: str
+    n_episodes: int
+    episode_steps: int
+    seed: int
 
+    @property
+    def policy_name(self) -> str:
+        return suite.envs().spec(self.env).behaviour_policy.rsplit(":", 1)[-1].replace("_", "")
 
-def dataset_id(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> str:
-    return f"modebench/{env_id}-{variant}-{policy_name(env_id)}-n{n_episodes}-t{episode_steps}-s{seed}-v0"
+    @property
+    def dataset_id(self) -> str:
+        return (f"modebench/{self.env}-{self.variant}-{self.policy_name}-n{self.n_episodes}"
+                f"-t{self.episode_steps}-s{self.seed}-v0")
 
 
 def _to_buffer(ep: Episode, index: int, seed: int):
@@ -61,57 +73,48 @@ def _to_buffer(ep: Episode, index: int, seed: int):
 
 def _from_minari(data, variant: str) -> Episode:
     infos = dict(data.infos)
-    modes = np.asarray(infos.pop("mode"), dtype=np.int64)
-    return Episode(
-        observations=np.asarray(data.observations, dtype=np.float32),
-        actions=np.asarray(data.actions, dtype=np.float32).reshape(len(data.actions), -1),
-        rewards=np.asarray(data.rewards, dtype=np.float64),
-        terminations=np.asarray(data.terminations, dtype=bool),
-        truncations=np.asarray(data.truncations, dtype=bool),
-        modes=modes,
-        variant=variant,
-        extra={k: np.asarray(v, dtype=np.int64) for k, v in infos.items()},
-    )
+    modes = infos.pop("mode")
+    return Episode.from_arrays(data.observations, data.actions, data.rewards, data.terminations,
+                               data.truncations, modes, variant, infos)
 
 
 COMPLETE_MARKER = "modebench-complete"
 
 
-def _dataset_dir(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> tuple[str, Path]:
-    did = dataset_id(env_id, variant, n_episodes, episode_steps, seed)
-    return did, _use_root() / did
+def _dataset_dir(request: DataRequest) -> Path:
+    return _use_root() / request.dataset_id
 
 
-def is_cached(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> bool:
+def is_cached(request: DataRequest) -> bool:
     # Minari writes metadata.json before the episodes, so only our marker, written after the
     # whole dataset, tells a complete dataset from one a killed run left half-written.
-    return (_dataset_dir(env_id, variant, n_episodes, episode_steps, seed)[1] / COMPLETE_MARKER).exists()
+    return (_dataset_dir(request) / COMPLETE_MARKER).exists()
 
 
-def collect(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> list[Episode]:
+def collect(request: DataRequest) -> list[Episode]:
     """Load the dataset for this key, collecting and caching it first if absent."""
     import minari
 
-    did, target = _dataset_dir(env_id, variant, n_episodes, episode_steps, seed)
+    target = _dataset_dir(request)
     if (target / COMPLETE_MARKER).exists():
-        dataset = minari.load_dataset(did)
-        return [_from_minari(e, variant) for e in dataset.iterate_episodes()]
-    episodes = rollout(env_id, variant, n_episodes, episode_steps, seed)
-    env = make_env(env_id, variant, episode_steps)
+        dataset = minari.load_dataset(request.dataset_id)
+        return [_from_minari(e, request.variant) for e in dataset.iterate_episodes()]
+    episodes = rollout(request.env, request.variant, request.n_episodes, request.episode_steps, request.seed)
+    env = make_env(request.env, request.variant, request.episode_steps)
     if target.exists():  # a half-written dataset from an interrupted run
         shutil.rmtree(target)
     try:
         minari.create_dataset_from_buffers(
-            dataset_id=did,
-            buffer=[_to_buffer(ep, i, seed) for i, ep in enumerate(episodes)],
+            dataset_id=request.dataset_id,
+            buffer=[_to_buffer(ep, i, request.seed) for i, ep in enumerate(episodes)],
             env=env,
             eval_env=env,
-            algorithm_name=policy_name(env_id),
+            algorithm_name=request.policy_name,
             author="ModeBench",
             author_email="modebench@localhost",
             code_permalink="https://example.invalid/modebench",
-            description=f"ModeBench {env_id} variant {variant}, behaviour policy {policy_name(env_id)}; "
-            "info['mode'] is the ground-truth mode at every step",
+            description=f"ModeBench {request.env} variant {request.variant}, behaviour policy "
+            f"{request.policy_name}; info['mode'] is the ground-truth mode at every step",
             data_format="hdf5",
         )
     finally:

@@ -16,6 +16,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from bench.episode import Episode, transition_features
+from bench.rollout import dynamics_dims  # noqa: F401  (an env fact; the env tests read it here)
 
 
 def _xy(episodes: Sequence[Episode]) -> tuple[np.ndarray, np.ndarray]:
@@ -69,9 +70,3 @@ def distinctness(offline: Sequence[Episode], active: Sequence[Episode], dims: Se
         out[int(m)] = {k: float(np.mean((mod.predict(test_inputs[sel]) - test_targets[sel] / scale) ** 2))
                        for k, mod in models.items()}
     return out
-
-
-def dynamics_dims(env) -> Sequence[int] | None:
-    """An env may name the observation dims whose change carries the dynamics (LiDAR ranges
-    change with the track's geometry, not the surface)."""
-    return getattr(env.unwrapped, "dynamics_dims", None)

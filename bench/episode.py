@@ -37,6 +37,22 @@ class Episode:
     variant: str = ""
     extra: dict[str, np.ndarray] = field(default_factory=dict)
 
+    @classmethod
+    def from_arrays(cls, observations: Any, actions: Any, rewards: Any, terminations: Any, truncations: Any,
+                    modes: Any, variant: str = "", extra: dict[str, Any] | None = None) -> Episode:
+        """An episode from array-likes, in the suite's dtypes (float32 observations and (T, act_dim)
+        actions, float64 rewards, bool flags, int64 labels)."""
+        return cls(
+            observations=np.asarray(observations, dtype=np.float32),
+            actions=np.asarray(actions, dtype=np.float32).reshape(len(actions), -1),
+            rewards=np.asarray(rewards, dtype=np.float64),
+            terminations=np.asarray(terminations, dtype=bool),
+            truncations=np.asarray(truncations, dtype=bool),
+            modes=None if modes is None else np.asarray(modes, dtype=np.int64),
+            variant=variant,
+            extra={k: np.asarray(v, dtype=np.int64) for k, v in (extra or {}).items()},
+        )
+
     def __len__(self) -> int:
         return len(self.actions)
 
@@ -80,10 +96,48 @@ class ModeDataset:
         return iter(self.episodes)
 
 
+@dataclass
+class Transitions:
+    """Stacked transitions of several episodes, with episode boundaries.
+
+    Attributes:
+        obs, act, nxt: (N, obs_dim), (N, act_dim), (N, obs_dim) float64 raw arrays.
+        starts: (E + 1,) int offsets; episode e holds rows ``starts[e]:starts[e + 1]``.
+    """
+
+    obs: np.ndarray
+    act: np.ndarray
+    nxt: np.ndarray
+    starts: np.ndarray
+
+    @classmethod
+    def of(cls, episodes: Sequence[Episode]) -> Transitions:
+        parts = [ep.transitions() for ep in episodes]
+        lengths = [len(p[1]) for p in parts]
+        cat = [np.concatenate([p[i] for p in parts]).astype(np.float64) for i in range(3)]
+        return cls(*cat, starts=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64))
+
+    def __len__(self) -> int:
+        return len(self.act)
+
+    def episode_slices(self) -> list[slice]:
+        return [slice(int(a), int(b)) for a, b in zip(self.starts[:-1], self.starts[1:], strict=True)]
+
+    def split(self, values: np.ndarray) -> list[np.ndarray]:
+        """Cut a per-transition array (N, ...) into per-episode pieces."""
+        return [values[s] for s in self.episode_slices()]
+
+    def consecutive_pairs(self) -> np.ndarray:
+        """(P,) indices i such that transitions i and i + 1 belong to the same episode."""
+        last = np.zeros(len(self), dtype=bool)
+        last[self.starts[1:] - 1] = True
+        return np.flatnonzero(~last)
+
+
 def stack_transitions(episodes: Sequence[Episode]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Concatenate (o_t, a_t, o_{t+1}) over episodes: (N, obs_dim), (N, act_dim), (N, obs_dim)."""
-    parts = [ep.transitions() for ep in episodes]
-    return tuple(np.concatenate([p[i] for p in parts]).astype(np.float64) for i in range(3))  # type: ignore[return-value]
+    """Concatenate (o_t, a_t, o_{t+1}) over episodes: (N, obs_dim), (N, act_dim), (N, obs_dim) float64."""
+    t = Transitions.of(episodes)
+    return t.obs, t.act, t.nxt
 
 
 def transition_features(episodes: Sequence[Episode]) -> np.ndarray:

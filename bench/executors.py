@@ -68,9 +68,13 @@ def run_ray(specs: list[RunSpec], workers: int) -> Iterator[RunRecord]:
         yield ray.get(done[0])
 
 
-def execute(specs: list[RunSpec], executor: str = "local", workers: int | None = None) -> Iterator[RunRecord]:
+def check_executor(executor: str) -> None:
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; choose from {', '.join(EXECUTORS)}")
+
+
+def execute(specs: list[RunSpec], executor: str = "local", workers: int | None = None) -> Iterator[RunRecord]:
+    check_executor(executor)
     workers = workers or default_workers()
     runner = run_local if executor == "local" else run_ray
     yield from runner(specs, workers)

@@ -1,6 +1,7 @@
-"""The harness: build run specs, run one (``run_one``, picklable for pools and Ray), run a matrix.
+"""The harness: build run specs, run one (``run_one``, picklable for pools and Ray), prepare data.
 
-Nothing here knows a particular env or method: it reads the registries.
+Nothing here knows a particular env or method: it reads the registries, and picks the
+evaluator of a run's task from ``EVALUATORS``.
 """
 
 from __future__ import annotations
@@ -18,26 +19,21 @@ from typing import Any
 
 import numpy as np
 
-from bench import protocol, provenance
-from bench.hparams import HParamError, resolve
+from bench import protocol, provenance, suite
+from bench.control import evaluate_control
+from bench.hparams import method_class, run_params, settings, split_overrides
 from bench.metrics import score_episodes
 from bench.records import RunRecord
-from bench.registry import load_entry_point
-from bench.specs import PROFILES, RunSpec
-
-# Optional extras: the module that proves one is installed, and how to install it.
-EXTRAS = {
-    "ssm": ("ssm", "make ssm (pip install cython numpy autograd && pip install --no-build-isolation ssm==0.0.1)"),
-}
+from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
+from bench.threads import single_threaded
 
 
-def check_extra(method_id: str, extra: str | None) -> None:
+def check_extra(method: MethodSpec) -> None:
     """Fail before anything runs when a method's optional dependency is missing."""
-    if extra is None or extra not in EXTRAS:
+    if method.extra_module is None or importlib.util.find_spec(method.extra_module) is not None:
         return
-    module, hint = EXTRAS[extra]
-    if importlib.util.find_spec(module) is None:
-        raise RuntimeError(f"method {method_id!r} needs the optional {extra!r} extra, which is not installed: {hint}")
+    raise RuntimeError(f"method {method.id!r} needs the optional {method.extra!r} extra, which is not installed: "
+                       f"{method.install_hint}")
 
 
 class RunTimeout(TimeoutError):
@@ -63,69 +59,34 @@ def time_limit(seconds: float | None, what: str) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
-def split_overrides(overrides: dict[str, Any], method_ids: list[str]) -> dict[str, dict[str, Any]]:
-    """``{"k": v, "hmm.k2": w}`` -> per-method overrides; a bare key applies to every method."""
-    per: dict[str, dict[str, Any]] = {m: {} for m in method_ids}
-    for key, value in overrides.items():
-        target, dot, name = key.partition(".")
-        if dot and target in per:
-            per[target][name] = value
-        elif dot:
-            raise HParamError(f"--set {key}: method {target!r} is not in this run")
-        else:
-            for m in method_ids:
-                per[m][key] = value
-    return per
+def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, profile: str,
+               overrides: dict[str, Any] | None = None, tasks: list[str] | None = None) -> list[RunSpec]:
+    """Validate everything (ids, profile, seeds, tasks, hyperparameters) and build the matrix's specs.
 
-
-def make_specs(methods: list[str], envs: list[str], seeds: list[int], profile: str,
-               overrides: dict[str, Any] | None = None) -> list[RunSpec]:
-    """Validate everything (ids, profile, seeds, hyperparameters) and build the matrix's specs."""
-    from envs import ENVS
-    from methods import METHODS
-
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; choose from {', '.join(PROFILES)}")
-    if any(s < 0 for s in seeds):
-        raise ValueError("seeds must be non-negative integers")
-    env_specs = [ENVS.spec(e) for e in envs]
-    method_specs = [METHODS.spec(m) for m in methods]
+    Every method runs each of its capabilities among ``tasks`` (default: all). ``seeds`` None:
+    each env's profile seed count.
+    """
+    check_profile(profile)
+    tasks = list(tasks or CAPABILITIES)
+    check_tasks(tasks)
+    env_specs = [suite.envs().spec(e) for e in envs]
+    method_specs = [suite.methods().spec(m) for m in methods]
     per_method = split_overrides(overrides or {}, methods)
     specs = []
     for env in env_specs:
+        env_seeds = list(seeds) if seeds is not None else list(range(env.budget(profile).n_seeds))
+        check_seeds(env_seeds)
         for method in method_specs:
-            if "modes" not in method.capabilities:
-                raise ValueError(f"method {method.id!r} has no 'modes' capability")
-            check_extra(method.id, method.extra)
-            params = run_params(method.id, env.id, per_method[method.id])
-            for seed in seeds:
-                specs.append(RunSpec(method.id, env.id, seed, profile, params,
-                                     protocol.protocol_params(env.id, profile, seed)))
+            method_tasks = [t for t in tasks if t in method.capabilities]
+            if not method_tasks:
+                raise ValueError(f"method {method.id!r} has no {' or '.join(repr(t) for t in tasks)} capability")
+            check_extra(method)
+            for task in method_tasks:
+                params = run_params(method.id, env.id, per_method[method.id], task)
+                specs += [RunSpec(method.id, env.id, seed, profile, params,
+                                  protocol.protocol_params(env.id, profile, seed, task), task)
+                          for seed in env_seeds]
     return specs
-
-
-def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The hyperparameters a run records: resolved, with ``n_modes: None`` as the env's count."""
-    from envs import ENVS
-
-    params = resolve(method_id, env_id, overrides)
-    if "n_modes" in params and params["n_modes"] is None:
-        params["n_modes"] = ENVS.spec(env_id).n_modes
-    return params
-
-
-@contextlib.contextmanager
-def _single_threaded() -> Iterator[None]:
-    import torch
-    from threadpoolctl import threadpool_limits
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        with threadpool_limits(limits=1):
-            yield
-    finally:
-        torch.set_num_threads(threads)
 
 
 def _seed_everything(seed: int) -> None:
@@ -136,14 +97,11 @@ def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any]]:
+def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dict[str, list]]:
     """Fit the method on the protocol's training data and score it on the test episodes."""
-    from methods import METHODS
-
-    method_spec = METHODS.spec(spec.method)
-    cls = load_entry_point(method_spec.entry_point)
+    method_spec = suite.methods().spec(spec.method)
     dataset, test = protocol.build(spec.env, spec.protocol)
-    method = cls(**spec.params, seed=spec.seed)
+    method = method_class(spec.method)(**spec.params, seed=spec.seed)
     t0 = time.perf_counter()
     method.fit(dataset)
     fit_time = time.perf_counter() - t0
@@ -156,7 +114,14 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any]]:
     metrics["predict_time_s"] = predict_time
     info = {"train_transitions": sum(len(e) for e in dataset.episodes),
             "test_transitions": sum(len(e) for e in test), **method.run_info()}
-    return metrics, info
+    return metrics, info, {}
+
+
+# task -> evaluator(spec) -> (metrics, info, curves)
+EVALUATORS: dict[str, Callable[[RunSpec], tuple[dict[str, float], dict[str, Any], dict[str, list]]]] = {
+    "modes": evaluate_modes,
+    "control": evaluate_control,
+}
 
 
 def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
@@ -167,14 +132,16 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     t0 = time.perf_counter()
     metrics: dict[str, float] = {}
     info: dict[str, Any] = {}
+    curves: dict[str, list] = {}
     error = None
+    label = "?"
     try:
+        label = settings(spec.method, spec.env, spec.params, spec.task)
         _seed_everything(spec.seed)
         limit = spec.protocol.get("fit_time_limit_s")
-        # One BLAS/torch thread per run: parallel runs share the cores fairly (oversubscribed
-        # BLAS made a 6 s fit take 46 s on 2 cores) and results do not depend on thread count.
-        with _single_threaded(), time_limit(limit, f"{spec.method} on {spec.env} ({spec.profile} profile)"):
-            metrics, info = evaluate_modes(spec)
+        what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"
+        with single_threaded(), time_limit(limit, what):
+            metrics, info, curves = EVALUATORS[spec.task](spec)
     except Exception as exc:  # recorded, and the matrix goes on
         error = f"{type(exc).__name__}: {exc}"
     # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
@@ -185,15 +152,17 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
         status="failed" if error else "ok", error=error, metrics=metrics, params=spec.params,
         protocol=spec.protocol, wall_time_s=time.perf_counter() - t0, started_at=started,
         version=provenance.suite_version(), git_commit=provenance.git_commit(),
-        packages=provenance.package_versions(), info=info,
+        packages=provenance.package_versions(), curves=curves, info=info, task=spec.task, settings=label,
     )
 
 
 def prepare_data(specs: list[RunSpec], progress: Callable | None = None) -> None:
     """Collect (or find cached) every dataset the specs need, in this process, before the
     runs start, so parallel workers never write the same dataset."""
+    from bench.data import collect
+
     requests = sorted({r for s in specs for rs in protocol.data_requests(s.env, s.protocol).values() for r in rs},
                       key=lambda r: (r.env, r.variant, r.seed))
     iterator = progress(requests, desc="collect", unit="dataset") if progress else requests
     for request in iterator:
-        protocol.load(request)
+        collect(request)

@@ -1,18 +1,30 @@
-"""Resolving a method's hyperparameters: signature defaults < ``hparams/<method>.yaml`` default
-entry < its env entry < ``--set key=value`` overrides (rl-baselines3-zoo style)."""
+"""Resolving a method's hyperparameters: signature defaults < the method's YAML ``default`` entry
+< its env entry < ``--set key=value`` overrides (rl-baselines3-zoo style).
+
+The YAML (``MethodSpec.hparams_file``) holds only what differs from the code's defaults. A
+method with several tasks lists the hyperparameters only one task reads in its class's
+``task_params``; a run of another task neither records them nor rejects them.
+
+Two values are resolved per env when a run is built (``run_params``): ``n_modes: null`` is the
+env's mode count and ``obs_dims: dynamics`` the env's ``dynamics_dims`` (the observation dims
+whose change carries the dynamics; all dims where an env names none).
+"""
 
 from __future__ import annotations
 
+import functools
 import inspect
+import json
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from bench import suite
 from bench.registry import load_entry_point
 
-HPARAMS_DIR = Path(__file__).resolve().parent.parent / "methods" / "hparams"
 HARNESS_OWNED = ("seed",)  # set per run by the harness, never by the user
+DYNAMICS = "dynamics"
 
 
 class HParamError(ValueError):
@@ -38,6 +50,26 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def split_overrides(overrides: dict[str, Any], method_ids: list[str]) -> dict[str, dict[str, Any]]:
+    """``{"k": v, "hmm.k2": w}`` -> per-method overrides; a bare key applies to every method.
+
+    A method-prefixed key beats the same bare key whatever their order on the command line.
+    """
+    per: dict[str, dict[str, Any]] = {m: {} for m in method_ids}
+    for key, value in overrides.items():
+        target, dot, _ = key.partition(".")
+        if dot and target not in per:
+            raise HParamError(f"--set {key}: method {target!r} is not in this run")
+        if not dot:
+            for m in method_ids:
+                per[m][key] = value
+    for key, value in overrides.items():
+        target, dot, name = key.partition(".")
+        if dot:
+            per[target][name] = value
+    return per
+
+
 def _coerce(method: str, key: str, value: Any, default: Any) -> Any:
     if default is None or default is inspect.Parameter.empty or value is None:
         return value
@@ -58,27 +90,83 @@ def _coerce(method: str, key: str, value: Any, default: Any) -> Any:
     )
 
 
-def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The full keyword arguments (except harness-owned ones) the method is built with."""
-    from methods import METHODS
+def method_class(method_id: str) -> type:
+    return load_entry_point(suite.methods().spec(method_id).entry_point)
 
-    cls = load_entry_point(METHODS.spec(method_id).entry_point)
+
+def _table(method_id: str) -> tuple[str, dict[str, Any]]:
+    path = suite.methods().spec(method_id).hparams_file
+    if path is None or not Path(path).exists():
+        return f"{method_id} hyperparameters", {}
+    return Path(path).name, yaml.safe_load(Path(path).read_text()) or {}
+
+
+def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None,
+            task: str = "modes") -> dict[str, Any]:
+    """The full keyword arguments (except harness-owned ones) the method is built with for ``task``."""
+    cls = method_class(method_id)
     defaults = signature_defaults(cls)
-    path = HPARAMS_DIR / f"{method_id}.yaml"
-    table = yaml.safe_load(path.read_text()) if path.exists() else {}
-    table = table or {}
+    other_tasks = {p for t, names in getattr(cls, "task_params", {}).items() if t != task for p in names}
+    name, table = _table(method_id)
     layers = [table.get("default") or {}, table.get(env_id) or {}, overrides or {}]
-    resolved = {k: v for k, v in defaults.items() if k not in HARNESS_OWNED}
-    for source, layer in zip((f"{path.name} default", f"{path.name} {env_id}", "--set"), layers):
+    resolved = {k: v for k, v in defaults.items() if k not in HARNESS_OWNED and k not in other_tasks}
+    for source, layer in zip((f"{name} default", f"{name} {env_id}", "--set"), layers):
         for key, value in layer.items():
             if key in HARNESS_OWNED:
                 raise HParamError(f"{method_id}: {key} is set by the harness ({source})")
             if key not in defaults:
                 raise HParamError(
-                    f"{method_id}: unknown hyperparameter {key!r} ({source}); known: {', '.join(sorted(resolved))}"
+                    f"{method_id}: unknown hyperparameter {key!r} ({source}); known: {', '.join(sorted(defaults))}"
                 )
+            if key in other_tasks:
+                continue
             resolved[key] = _coerce(method_id, key, value, defaults[key])
     missing = [k for k, v in resolved.items() if v is inspect.Parameter.empty]
     if missing:
         raise HParamError(f"{method_id}: no value for {', '.join(missing)}")
     return resolved
+
+
+@functools.cache
+def env_dynamics_dims(env_id: str) -> tuple[int, ...] | None:
+    """The env's ``dynamics_dims`` (read off its active variant), or None where it names none."""
+    from bench.rollout import dynamics_dims, make_env
+
+    env = make_env(env_id, suite.envs().spec(env_id).active_variant[0])
+    try:
+        return dynamics_dims(env)
+    finally:
+        env.close()
+
+
+def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = None,
+               task: str = "modes") -> dict[str, Any]:
+    """The hyperparameters a run records: resolved, with the env's values filled in (module doc)."""
+    params = resolve(method_id, env_id, overrides, task)
+    if "n_modes" in params and params["n_modes"] is None:
+        params["n_modes"] = suite.envs().spec(env_id).n_modes
+    if params.get("obs_dims") == DYNAMICS:
+        dims = env_dynamics_dims(env_id)
+        params["obs_dims"] = None if dims is None else list(dims)
+    return params
+
+
+def _as_recorded(value: Any) -> Any:
+    return json.loads(json.dumps(value))  # as a record stores it: tuples are lists
+
+
+def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "modes") -> str:
+    """The hyperparameters that differ from the current defaults for (method, env, task), as
+    ``k=v;...``; ``default`` when none differ; ``?`` when the defaults cannot be resolved (a
+    method since removed). Stored in the record when it is made."""
+    try:
+        defaults = _as_recorded(run_params(method_id, env_id, task=task))
+    except (KeyError, ValueError):
+        return "?"
+
+    def text(v: Any) -> str:
+        return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
+
+    params = _as_recorded(params)
+    diff = [f"{k}={text(v)}" for k, v in sorted(params.items()) if defaults.get(k, object()) != v]
+    return ";".join(diff) or "default"

@@ -1,9 +1,15 @@
-"""Records -> leaderboard tables (pandas). Rows never mix profiles; only ``ok`` runs count."""
+"""Records -> leaderboard tables (pandas), one CSV per task. Reads records only.
+
+Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` hashes a run's
+hyperparameters and ``settings`` (written into the record when the run was made) names those
+that differed from the method's defaults then.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -12,7 +18,27 @@ from bench import records, stats
 from bench.metrics import METRIC_KEYS
 
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
-EXTRA_KEYS = ("fit_time_s",)
+GROUP = ["env", "method", "profile", "config", "settings"]
+
+
+@dataclass(frozen=True)
+class Board:
+    """One task's leaderboard: its file, the metrics it summarises (mean, std), those that also
+    get an IQM with a 95% stratified-bootstrap interval, and the metric rows are sorted by."""
+
+    filename: str
+    metrics: tuple[str, ...]
+    interval_metrics: tuple[str, ...]
+    sort_by: str
+
+
+BOARDS = {
+    "modes": Board("mode_id.csv", (*METRIC_KEYS, "fit_time_s"), ("levenshtein_accuracy",),
+                   "levenshtein_accuracy_mean"),
+    "control": Board("rl.csv", ("final_eval_return", "auc_eval_return", "model_error_h1", "model_error_h10",
+                                "model_error_h30", "learn_time_s"), ("final_eval_return", "auc_eval_return"),
+                     "final_eval_return_mean"),
+}
 
 
 def config_hash(params: dict) -> str:
@@ -20,71 +46,47 @@ def config_hash(params: dict) -> str:
     return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
 
 
-def settings(method: str, env: str, params: dict) -> str:
-    """The hyperparameters that differ from today's defaults for (method, env), as ``k=v;...``.
-
-    ``default`` when none differ; ``?`` when the method or its defaults can no longer be resolved.
-    """
-    from bench.harness import run_params
-
-    try:
-        defaults = run_params(method, env)
-    except Exception:  # a record of a method since removed or renamed
-        return "?"
-    defaults = json.loads(json.dumps(defaults))  # as a record stores them: tuples are lists
-
-    def text(v):
-        return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
-
-    diff = [f"{k}={text(v)}" for k, v in sorted(params.items()) if defaults.get(k, object()) != v]
-    return ";".join(diff) or "default"
-
-
-def mode_id_table(results_dir: str | Path) -> pd.DataFrame:
-    """One row per (env, method, profile, config): n_seeds and mean/std of each metric over seeds.
-
-    ``config`` hashes the run's hyperparameters; ``settings`` names those that differ from the
-    method's current defaults for the env (``--set`` overrides, or an older yaml).
-    """
-    labels: dict[tuple[str, str, str], str] = {}
-    rows = []
-    for r in records.load(results_dir):
-        if r.status != "ok" or "levenshtein_accuracy" not in r.metrics:
-            continue
-        config = config_hash(r.params)
-        if (r.method, r.env, config) not in labels:
-            labels[(r.method, r.env, config)] = settings(r.method, r.env, r.params)
-        rows.append({"env": r.env, "method": r.method, "profile": r.profile, "config": config,
-                     "settings": labels[(r.method, r.env, config)], "seed": r.seed, **r.metrics})
-    keys = [k for k in (*METRIC_KEYS, *EXTRA_KEYS)]
-    columns = ["env", "method", "profile", "config", "settings", "n_seeds"] \
-        + [f"{k}_{s}" for k in keys for s in ("mean", "std")] \
-        + [f"levenshtein_accuracy_{s}" for s in ("iqm", "ci_low", "ci_high")]
+def table(task: str, results_dir: str | Path) -> pd.DataFrame:
+    """One row per (env, method, profile, config): n_seeds, mean/std of each metric over seeds,
+    and IQM with a 95% interval (Agarwal et al. 2021) for the board's interval metrics."""
+    board = BOARDS[task]
+    headline = board.interval_metrics[0]
+    rows = [{"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
+             "settings": r.settings or "?", "seed": r.seed, **r.metrics}
+            for r in records.load(results_dir)
+            if r.status == "ok" and r.task == task and headline in r.metrics]
+    columns = [*GROUP[:4], "settings", "n_seeds"] + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
+        + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
     if not rows:
         return pd.DataFrame(columns=columns)
     frame = pd.DataFrame(rows)
     # A seed re-run under the same config keeps its last record.
     frame = frame.drop_duplicates(["env", "method", "profile", "config", "seed"], keep="last")
-    grouped = frame.groupby(["env", "method", "profile", "config", "settings"], sort=True)
-    table = grouped.size().rename("n_seeds").to_frame()
-    for key in keys:
+    grouped = frame.groupby(GROUP, sort=True)
+    out = grouped.size().rename("n_seeds").to_frame()
+    for key in board.metrics:
         if key in frame:
-            table[f"{key}_mean"] = grouped[key].mean()
-            table[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0)
-    # IQM with a 95% bootstrap interval over seeds (Agarwal et al. 2021) for the headline metric.
-    ci = grouped["levenshtein_accuracy"].apply(lambda v: stats.stratified_bootstrap_ci(v.to_numpy(), reps=1000))
-    table["levenshtein_accuracy_iqm"] = ci.map(lambda t: t[0])
-    table["levenshtein_accuracy_ci_low"] = ci.map(lambda t: t[1])
-    table["levenshtein_accuracy_ci_high"] = ci.map(lambda t: t[2])
-    table = table.reset_index()
-    return table.sort_values(["env", "profile", "levenshtein_accuracy_mean"], ascending=[True, True, False])
+            out[f"{key}_mean"] = grouped[key].mean()
+            out[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0)
+    for key in board.interval_metrics:
+        ci = grouped[key].apply(lambda v: stats.stratified_bootstrap_ci(v.to_numpy(), reps=1000))
+        out[f"{key}_iqm"] = ci.map(lambda t: t[0])
+        out[f"{key}_ci_low"] = ci.map(lambda t: t[1])
+        out[f"{key}_ci_high"] = ci.map(lambda t: t[2])
+    out = out.reset_index()
+    return out.sort_values(["env", "profile", board.sort_by], ascending=[True, True, False])
 
 
-def write_mode_id(results_dir: str | Path, out_dir: str | Path = LEADERBOARD_DIR) -> Path:
-    out = Path(out_dir) / "mode_id.csv"
+def write(task: str, results_dir: str | Path, out_dir: str | Path = LEADERBOARD_DIR) -> tuple[Path, pd.DataFrame]:
+    """Write one task's CSV atomically (a temporary file, then a rename), and only from at
+    least one record: a board without records leaves an existing CSV as it is."""
+    out = Path(out_dir) / BOARDS[task].filename
+    frame = table(task, results_dir)
+    if frame.empty:
+        return out, frame
     out.parent.mkdir(parents=True, exist_ok=True)
-    table = mode_id_table(results_dir)
     tmp = out.with_suffix(".csv.tmp")
-    table.to_csv(tmp, index=False, float_format="%.4f")
+    frame.to_csv(tmp, index=False, float_format="%.4f")
     tmp.replace(out)
-    return out
+    return out, frame
+

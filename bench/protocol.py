@@ -8,41 +8,35 @@ For a run (env, profile, seed), with the profile's Budget:
 - test: ``test_episodes`` further active-variant episodes, scored against their ground-truth
   modes. Only reference methods (``sees_labels``) are handed the test labels.
 
+A ``control`` run sees the same unlabelled offline dataset and interacts with the active
+variant for ``rl_steps`` real steps; every ``eval_every`` steps its deterministic policy runs
+``eval_episodes`` episodes on a separate evaluation env reset with ``eval_seed + i``, and a
+world-model method's open-loop error is measured on the test episodes.
+
 Each dataset has its own seed derived from the run seed, so the same run seed gives the same
 data and different seeds give independent data.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
+from bench import suite
+from bench.data import DataRequest, collect
 from bench.episode import Episode, ModeDataset
 
 SEED_STRIDE = 100_000  # data seeds of run seed s lie in [s * stride, (s + 1) * stride)
 ACTIVE_FIT_OFFSET = 50_000
 TEST_OFFSET = 70_000
+EVAL_OFFSET = 90_000  # the control run's evaluation episodes
 
 
-@dataclass(frozen=True)
-class DataRequest:
-    """One dataset to collect: the cache key."""
-
-    env: str
-    variant: str
-    n_episodes: int
-    episode_steps: int
-    seed: int
-
-
-def protocol_params(env_id: str, profile: str, seed: int) -> dict[str, Any]:
+def protocol_params(env_id: str, profile: str, seed: int, task: str = "modes") -> dict[str, Any]:
     """The protocol's parameters of one run, recorded in its RunSpec."""
-    from envs import ENVS
-
-    spec = ENVS.spec(env_id)
+    spec = suite.envs().spec(env_id)
     budget = spec.budget(profile)
     base = seed * SEED_STRIDE
-    return {
+    params = {
         "offline_variants": list(spec.offline_variants),
         "active_variant": spec.active_variant[0],
         "offline_episodes": budget.offline_episodes,
@@ -54,6 +48,11 @@ def protocol_params(env_id: str, profile: str, seed: int) -> dict[str, Any]:
         "active_seed": base + ACTIVE_FIT_OFFSET,
         "test_seed": base + TEST_OFFSET,
     }
+    if task == "control":
+        params.update({"rl_steps": budget.rl_steps, "eval_every": budget.eval_every,
+                       "eval_episodes": budget.eval_episodes,
+                       "eval_seed": base + EVAL_OFFSET, "fit_time_limit_s": budget.control_time_limit_s})
+    return params
 
 
 def data_requests(env_id: str, protocol: dict[str, Any]) -> dict[str, list[DataRequest]]:
@@ -73,19 +72,20 @@ def data_requests(env_id: str, protocol: dict[str, Any]) -> dict[str, list[DataR
     }
 
 
-def load(request: DataRequest) -> list[Episode]:
-    from bench.data import collect
+def load(env_id: str, protocol: dict[str, Any]) -> dict[str, dict[DataRequest, list[Episode]]]:
+    """Every dataset of a run, collected or read from the cache: group -> {request: episodes}."""
+    return {group: {r: collect(r) for r in requests} for group, requests in data_requests(env_id, protocol).items()}
 
-    return collect(request.env, request.variant, request.n_episodes, request.episode_steps, request.seed)
+
+def pooled(datasets: dict[DataRequest, list[Episode]]) -> list[Episode]:
+    """One group's episodes, in request order."""
+    return [ep for episodes in datasets.values() for ep in episodes]
 
 
 def build(env_id: str, protocol: dict[str, Any]) -> tuple[ModeDataset, list[Episode]]:
     """(training dataset with labels withheld, labelled test episodes)."""
-    from envs import ENVS
-
-    requests = data_requests(env_id, protocol)
-    offline = [ep.without_labels() for r in requests["offline"] for ep in load(r)]
-    active = [ep.without_labels() for r in requests["active"] for ep in load(r)]
-    test = [ep for r in requests["test"] for ep in load(r)]
-    dataset = ModeDataset(offline=offline, active=active, n_modes=ENVS.spec(env_id).n_modes, env_id=env_id)
-    return dataset, test
+    groups = load(env_id, protocol)
+    offline = [ep.without_labels() for ep in pooled(groups["offline"])]
+    active = [ep.without_labels() for ep in pooled(groups["active"])]
+    dataset = ModeDataset(offline=offline, active=active, n_modes=suite.envs().spec(env_id).n_modes, env_id=env_id)
+    return dataset, pooled(groups["test"])

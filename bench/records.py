@@ -36,6 +36,8 @@ class RunRecord:
     packages: dict[str, str] = field(default_factory=dict)
     curves: dict[str, list[float]] = field(default_factory=dict)
     info: dict[str, Any] = field(default_factory=dict)
+    task: str = "modes"  # records written before control existed are modes runs
+    settings: str = ""  # hyperparameters that differed from the defaults when the run was made
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True, default=_json_default)

@@ -7,19 +7,26 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
+from bench import suite
 from bench.episode import Episode
 from bench.registry import load_entry_point
 
 
 def make_env(env_id: str, variant: str, episode_steps: int | None = None, **kwargs) -> gym.Env:
     """A suite env variant through ``gymnasium.make`` (time limit = ``episode_steps``)."""
-    from envs import ENVS
-
-    spec = ENVS.spec(env_id)
+    spec = suite.envs().spec(env_id)
     make_kwargs = {**spec.variant_kwargs(variant), **kwargs}
     if episode_steps is not None:
         make_kwargs["max_episode_steps"] = episode_steps
     return gym.make(spec.gym_id, disable_env_checker=True, **make_kwargs)
+
+
+def dynamics_dims(env: gym.Env) -> tuple[int, ...] | None:
+    """The observation dims whose change carries the env's dynamics (``env.dynamics_dims``), or
+    None where the env names none (all dims). E.g. LiDAR ranges change with the track's geometry,
+    not the surface; PointMass's positions carry no dynamics."""
+    dims = getattr(env.unwrapped, "dynamics_dims", None)
+    return None if dims is None else tuple(int(d) for d in dims)
 
 
 def rollout_episode(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], seed: int,
@@ -46,23 +53,12 @@ def rollout_episode(env: gym.Env, policy: Callable[[np.ndarray], np.ndarray], se
             extra[k].append(info.get(k, -1))
         if terminated or truncated:
             break
-    return Episode(
-        observations=np.asarray(observations, dtype=np.float32),
-        actions=np.asarray(actions, dtype=np.float32).reshape(len(actions), -1),
-        rewards=np.asarray(rewards, dtype=np.float64),
-        terminations=np.asarray(terms, dtype=bool),
-        truncations=np.asarray(truncs, dtype=bool),
-        modes=np.asarray(modes, dtype=np.int64),
-        variant=variant,
-        extra={k: np.asarray(v, dtype=np.int64) for k, v in extra.items()},
-    )
+    return Episode.from_arrays(observations, actions, rewards, terms, truncs, modes, variant, extra)
 
 
 def rollout(env_id: str, variant: str, n_episodes: int, episode_steps: int, seed: int) -> list[Episode]:
     """Roll out the env's documented behaviour policy; episode i is reset with seed + i."""
-    from envs import ENVS
-
-    spec = ENVS.spec(env_id)
+    spec = suite.envs().spec(env_id)
     factory = load_entry_point(spec.behaviour_policy)
     env = make_env(env_id, variant, episode_steps)
     try:

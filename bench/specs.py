@@ -9,7 +9,23 @@ from dataclasses import dataclass, field
 from typing import Any
 
 PROFILES = ("smoke", "quick", "paper")
-CAPABILITIES = ("modes", "control")
+CAPABILITIES = ("modes", "control")  # a run's task is one of these
+
+
+def check_profile(profile: str) -> None:
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; choose from {', '.join(PROFILES)}")
+
+
+def check_seeds(seeds: list[int]) -> None:
+    if any(s < 0 for s in seeds):
+        raise ValueError("seeds must be non-negative integers")
+
+
+def check_tasks(tasks: list[str]) -> None:
+    unknown = [t for t in tasks if t not in CAPABILITIES]
+    if unknown:
+        raise ValueError(f"unknown task {unknown[0]!r}; choose from {', '.join(CAPABILITIES)}")
 
 
 @dataclass(frozen=True)
@@ -24,7 +40,10 @@ class Budget:
         episode_steps: steps per collected episode (time limit).
         n_seeds: seeds a matrix runs by default under this profile.
         fit_time_limit_s: a method that would exceed this stops with status ``failed``.
-        rl_steps: environment steps for control methods.
+        rl_steps: real active-variant environment steps of a ``control`` run (0: no control task).
+        eval_every: real steps between evaluations of a control run's deterministic policy.
+        eval_episodes: episodes per evaluation, on a separate evaluation env.
+        control_time_limit_s: a control run that would exceed this stops with status ``failed``.
     """
 
     offline_episodes: int
@@ -34,6 +53,9 @@ class Budget:
     n_seeds: int = 1
     fit_time_limit_s: float = 600.0
     rl_steps: int = 0
+    eval_every: int = 0
+    eval_episodes: int = 0
+    control_time_limit_s: float = 3600.0
 
 
 @dataclass(frozen=True)
@@ -88,6 +110,9 @@ class MethodSpec:
         capabilities: subset of ``CAPABILITIES``.
         sees_labels: reference methods (the oracle) are handed test labels; nothing else is.
         extra: the pip extra that provides its optional dependency, if any.
+        extra_module: the module whose presence proves the extra is installed.
+        install_hint: how to install the extra (shown when it is missing).
+        hparams_file: the YAML of per-env hyperparameters (None: code defaults only).
         description: one line for ``bench list``.
     """
 
@@ -96,12 +121,19 @@ class MethodSpec:
     capabilities: tuple[str, ...] = ("modes",)
     sees_labels: bool = False
     extra: str | None = None
+    extra_module: str | None = None
+    install_hint: str = ""
+    hparams_file: str | None = None
     description: str = ""
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """Everything that determines one run; its hash is the run id."""
+    """Everything that determines one run; its hash is the run id.
+
+    ``task`` is ``"modes"`` or ``"control"``. A ``modes`` spec hashes without the field, as
+    specs did before control existed, so earlier records keep their run ids.
+    """
 
     method: str
     env: str
@@ -109,12 +141,16 @@ class RunSpec:
     profile: str
     params: dict[str, Any] = field(default_factory=dict)
     protocol: dict[str, Any] = field(default_factory=dict)
+    task: str = "modes"
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     def to_json(self) -> str:
-        return json.dumps(self.to_dict(), sort_keys=True)
+        data = self.to_dict()
+        if data["task"] == "modes":
+            del data["task"]
+        return json.dumps(data, sort_keys=True)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> RunSpec:
@@ -123,4 +159,5 @@ class RunSpec:
     @property
     def run_id(self) -> str:
         digest = hashlib.sha256(self.to_json().encode()).hexdigest()[:12]
-        return f"{self.method}-{self.env}-s{self.seed}-{digest}"
+        kind = "" if self.task == "modes" else f"-{self.task}"
+        return f"{self.method}-{self.env}{kind}-s{self.seed}-{digest}"

@@ -90,7 +90,7 @@ def step_benchmark(fsm, batch: int, steps: int, repeats: int, seed: int = 0,
 
     @torch.no_grad()
     def mono_step():
-        return obs + mono(fsm.inputs(obs, act)) * fsm._sd_d + fsm._mu_d
+        return obs + mono(fsm.inputs(obs, act)) * fsm.model.sd_d + fsm.model.mu_d
 
     candidates = {"monolithic_mlp": mono_step, f"fsm_{fsm.features}": lambda: fsm.step(states, obs, act)}
     if fsm.features != "transition":
@@ -113,7 +113,7 @@ def _observation_only_copy(fsm, fsm_cls, seed: int):
     """An FSM with the same primitives and trees of the same depth on ``"transition"`` columns."""
     from sklearn.tree import DecisionTreeClassifier
 
-    from methods.swmpo.fsm import tree_to_dict
+    from methods.swmpo.trees import tree_to_dict
 
     rng = np.random.default_rng(seed)
     n_feats = 2 * fsm.obs_dim + fsm.act_dim

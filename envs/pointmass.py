@@ -14,6 +14,7 @@ plus N(0, 0.005^2) velocity noise), with the terrain under the mass at o_t selec
 | ice | 1.0 | 0.1 (keeps sliding) | 0 |
 
 One transition (v, a, v') pins down (k, c, u), so the mode is identifiable from single steps.
+``env.dynamics_dims`` = (2, 3), the velocities: the positions and the goal vector carry no dynamics.
 The arena is the square [0, 10]^2; the walls stop the mass (the velocity component into a wall
 is zeroed).
 
@@ -63,6 +64,7 @@ class PointMassEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
     mode_names = MODE_NAMES
+    dynamics_dims = (2, 3)  # the velocities: positions and the goal vector carry no dynamics
 
     def __init__(self, layout_seed: int = 0, render_mode: str | None = None):
         self.layout_seed = layout_seed

@@ -1,13 +1,28 @@
 """Every suite method is registered here. Adding a method = one module + one ``register`` call
-+ ``methods/hparams/<id>.yaml`` (keyed by env id with a ``default:`` entry)."""
++ (optionally) ``methods/hparams/<id>.yaml``, keyed by env id, holding only what differs from the
+code's defaults."""
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 from bench.registry import Registry
 from bench.specs import MethodSpec
+from methods._ssm import INSTALL_HINT as SSM_INSTALL_HINT
 
 METHODS: Registry[MethodSpec] = Registry("method")
-register = METHODS.register
+HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
+
+
+def register(spec: MethodSpec) -> MethodSpec:
+    """Register a method; its hyperparameter file defaults to ``hparams/<id>.yaml`` if present."""
+    if spec.hparams_file is None and (HPARAMS_DIR / f"{spec.id}.yaml").exists():
+        spec = dataclasses.replace(spec, hparams_file=str(HPARAMS_DIR / f"{spec.id}.yaml"))
+    return METHODS.register(spec)
+
+
+SSM = {"extra": "ssm", "extra_module": "ssm", "install_hint": SSM_INSTALL_HINT}
 
 register(MethodSpec("oracle", "methods.reference:OracleModes", sees_labels=True,
                     description="reference: returns the ground-truth modes (scores 1.0)"))
@@ -16,9 +31,9 @@ register(MethodSpec("random", "methods.reference:RandomModes",
 register(MethodSpec("hmm", "methods.hmm:HMMModes",
                     description="hmmlearn GaussianHMM on standardised [o, a, o' - o]"))
 register(MethodSpec("swmpo", "methods.swmpo:SWMPO", description="SWMPO: soft modes, primitives, pruned FSM"))
-register(MethodSpec("slds", "methods.ssm_models:SLDSModes", extra="ssm",
+register(MethodSpec("slds", "methods.ssm_models:SLDSModes", **SSM,
                     description="ssm SLDS (latent dim = obs dim, actions as inputs), Laplace-EM, best-ELBO restarts"))
-register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", extra="ssm",
+register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", **SSM,
                     description="ssm recurrent SLDS (state-dependent switching), Laplace-EM, best-ELBO restarts"))
-register(MethodSpec("arhmm", "methods.ssm_models:ARHMMModes", extra="ssm",
+register(MethodSpec("arhmm", "methods.ssm_models:ARHMMModes", **SSM,
                     description="ssm input-driven autoregressive HMM (sticky), EM, best-likelihood restarts"))

@@ -14,7 +14,7 @@ import importlib
 import sys
 from types import ModuleType
 
-INSTALL_HINT = "make ssm  (or: pip install cython numpy autograd && pip install --no-build-isolation ssm)"
+INSTALL_HINT = "make ssm (pip install cython numpy autograd && pip install --no-build-isolation ssm==0.0.1)"
 _ALIAS = "autograd.scipy.misc"
 
 

@@ -1,14 +1,15 @@
-"""Base class for suite methods, following scikit-learn estimator conventions.
+"""Base classes for suite methods, following scikit-learn estimator conventions.
 
 Hyperparameters are explicit keyword arguments of ``__init__`` stored unchanged; ``__init__``
-does no work; fitted attributes end in ``_``; ``fit`` returns ``self``.
+does no work; fitted attributes end in ``_``; ``fit`` / ``learn`` return ``self``.
 """
 
 from __future__ import annotations
 
-import inspect
-from typing import Any
+from collections.abc import Callable
+from typing import Any, ClassVar, Protocol
 
+import gymnasium as gym
 import numpy as np
 from sklearn.base import BaseEstimator
 
@@ -20,6 +21,10 @@ class ModeMethod(BaseEstimator):
 
     Subclasses take ``n_modes`` (None: the dataset's true count) and ``seed`` keyword arguments.
     """
+
+    # Hyperparameters only one task reads, by task (e.g. a method with both capabilities keeps
+    # its RL settings out of its ``modes`` runs' records and run ids).
+    task_params: ClassVar[dict[str, tuple[str, ...]]] = {}
 
     def fit(self, dataset: ModeDataset) -> ModeMethod:
         raise NotImplementedError
@@ -36,7 +41,45 @@ class ModeMethod(BaseEstimator):
         return int(n) if n is not None else int(dataset.n_modes)
 
 
-def hyperparameter_names(cls: type) -> list[str]:
-    """The keyword arguments of ``cls.__init__``: its hyperparameters."""
-    sig = inspect.signature(cls.__init__)
-    return [p for p in sig.parameters if p != "self"]
+class WorldModel(Protocol):
+    """A learnt, batched model of the env's observation dynamics (numpy float32 in and out).
+
+    ``state`` is whatever the model carries along a rollout besides the observation (the FSM's
+    current state; None for a memoryless model).
+    """
+
+    def initial_state(self, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> Any:
+        """State at ``next_obs`` of B rollouts branched after the real transitions (B, ...)."""
+
+    def step(self, state: Any, obs: np.ndarray, action: np.ndarray,
+             rng: np.random.Generator | None = None) -> tuple[np.ndarray, Any]:
+        """(B, obs_dim), (B, act_dim) -> predicted (B, obs_dim) next observations and next state.
+        ``rng`` None: the model's deterministic (mean) prediction; else it may sample."""
+
+
+class ControlMethod(BaseEstimator):
+    """Capability ``control``: ``learn(env_factory, budget, dataset, callback) -> self`` and
+    ``act(obs) -> action`` (deterministic).
+
+    ``env_factory(seed)`` makes the held-out active variant (the harness counts its steps;
+    exceeding ``budget`` real steps raises). ``dataset`` is the unlabelled offline ModeDataset
+    of the ``modes`` task (model-based methods may pre-train on it). ``callback(n)`` must be
+    called after every real env step with the number of real steps taken so far; the harness
+    evaluates ``act`` from it. Subclasses take a ``seed`` keyword argument.
+    """
+
+    task_params: ClassVar[dict[str, tuple[str, ...]]] = {}
+
+    def learn(self, env_factory: Callable[[int], gym.Env], budget: int, dataset: ModeDataset,
+              callback: Callable[[int], None]) -> ControlMethod:
+        raise NotImplementedError
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def world_model(self) -> WorldModel | None:
+        """The model the policy is trained in, if any (the harness scores its open-loop error)."""
+        return None
+
+    def run_info(self) -> dict[str, Any]:
+        return {}

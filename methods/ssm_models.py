@@ -37,7 +37,7 @@ from __future__ import annotations
 import contextlib
 import io
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -55,6 +55,25 @@ _BLAS_THREADS = 1
 
 def _no_m_step(*args: Any, **kwargs: Any) -> None:
     """An M-step that keeps a factor's parameters fixed."""
+
+
+def _fit_in_chunks(total: int, deadline: float | None,
+                   fit: Callable[[int, bool], list[float]]) -> tuple[list[float], bool]:
+    """Run ``total`` iterations as ``fit(n, first)`` calls, checking the clock between chunks.
+
+    Returns the objective trace and whether the deadline stopped it early.
+    """
+    chunk = total if deadline is None else _CHECK_EVERY
+    trace: list[float] = []
+    done = 0
+    while done < total:
+        n = min(chunk, total - done)
+        values = list(fit(n, done == 0))
+        trace.extend(values if done == 0 else values[1:])  # each call re-reports its start
+        done += n
+        if deadline is not None and time.perf_counter() >= deadline and done < total:
+            return trace, True
+    return trace, False
 
 
 @contextlib.contextmanager
@@ -219,17 +238,10 @@ class ARHMMModes(_SSMModes):
     def _fit_one(self, datas, inputs, deadline):
         model = self.ssm_.HMM(self.n_modes_, self.obs_dim_, M=self.act_dim_, observations="ar",
                               transitions="sticky", transition_kwargs={"kappa": float(self.kappa)})
-        chunk = self.num_em_iters if deadline is None else _CHECK_EVERY
-        trace: list[float] = []
-        done, initialize = 0, True
-        while done < self.num_em_iters:
-            n = min(chunk, self.num_em_iters - done)
-            lls = model.fit(datas, inputs=inputs, method="em", num_em_iters=n, initialize=initialize)
-            trace.extend(lls if initialize else lls[1:])  # each call re-reports its start
-            done, initialize = done + n, False
-            if deadline is not None and time.perf_counter() >= deadline and done < self.num_em_iters:
-                return model, trace, True
-        return model, trace, False
+        trace, stopped = _fit_in_chunks(
+            self.num_em_iters, deadline,
+            lambda n, first: model.fit(datas, inputs=inputs, method="em", num_em_iters=n, initialize=first))
+        return model, trace, stopped
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
         if len(episode) == 0:
@@ -308,18 +320,11 @@ class SLDSModes(_SSMModes):
         with contextlib.redirect_stdout(io.StringIO()):  # ssm prints "Initializing with an ARHMM"
             model.initialize(datas, inputs=inputs, num_em_iters=self.init_em_iters)
         posterior = self._posterior(model, datas, inputs)
-        chunk = self.num_iters if deadline is None else _CHECK_EVERY
-        trace: list[float] = []
-        done = 0
-        while done < self.num_iters:
-            n = min(chunk, self.num_iters - done)
-            elbos, _ = model.fit(datas, inputs=inputs, method="laplace_em", variational_posterior=posterior,
-                                 initialize=False, num_iters=n)
-            trace.extend(elbos if done == 0 else elbos[1:])  # each call re-reports its start
-            done += n
-            if deadline is not None and time.perf_counter() >= deadline and done < self.num_iters:
-                return model, trace, True
-        return model, trace, False
+        trace, stopped = _fit_in_chunks(
+            self.num_iters, deadline,
+            lambda n, first: model.fit(datas, inputs=inputs, method="laplace_em", variational_posterior=posterior,
+                                       initialize=False, num_iters=n)[0])
+        return model, trace, stopped
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
         if len(episode) == 0:

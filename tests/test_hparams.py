@@ -2,8 +2,7 @@ from __future__ import annotations
 
 import pytest
 
-from bench.harness import split_overrides
-from bench.hparams import HParamError, parse_overrides, resolve
+from bench.hparams import HParamError, parse_overrides, resolve, split_overrides
 
 
 def test_yaml_then_overrides_resolve_in_order():

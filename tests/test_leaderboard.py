@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from bench.harness import run_params
-from bench.leaderboard import config_hash, mode_id_table, settings
+from bench.hparams import run_params, settings
+from bench.leaderboard import config_hash, table
 from bench.records import RunRecord
 
 
@@ -13,7 +13,7 @@ def _record(method: str, params: dict, seed: int, acc: float) -> str:
     return RunRecord(run_id=f"{method}-{seed}-{config_hash(params)}", method=method, env="pointmass", seed=seed,
                      profile="quick", status="ok", error=None, metrics={"levenshtein_accuracy": acc},
                      params=params, protocol={}, wall_time_s=1.0, started_at="", version="0",
-                     git_commit="x").to_json()
+                     git_commit="x", settings=settings(method, "pointmass", params)).to_json()
 
 
 def test_settings_name_what_differs_from_the_defaults():
@@ -30,7 +30,7 @@ def test_rows_split_by_configuration(tmp_path):
     lines = [_record("swmpo", p, s, a) for p, accs in ((base, (0.99, 0.98)), (track, (0.9, 0.8)))
              for s, a in enumerate(accs)]
     (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
-    table = mode_id_table(tmp_path).set_index("settings")
-    assert table.loc["default", "n_seeds"] == 2
-    assert abs(table.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
-    assert abs(table.loc["decode=track", "levenshtein_accuracy_mean"] - 0.85) < 1e-9
+    board = table("modes", tmp_path).set_index("settings")
+    assert board.loc["default", "n_seeds"] == 2
+    assert abs(board.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
+    assert abs(board.loc["decode=track", "levenshtein_accuracy_mean"] - 0.85) < 1e-9

@@ -15,12 +15,13 @@ from bench.metrics import apply_mapping, match_labels
 from bench.rollout import rollout
 from methods.swmpo import SWMPO, format_fsm, to_dot
 from methods.swmpo.features import Scaler, Standardiser, Transitions
-from methods.swmpo.fsm import FSM, constant_tree, tree_to_dict
+from methods.swmpo.fsm import FSM
 from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
 from methods.swmpo.partition import kmeans_modes
 from methods.swmpo.primitives import StackedMLP
 from methods.swmpo.pruning import default_eps, prune_labels, segments
 from methods.swmpo.synthesis import fit_predicates
+from methods.swmpo.trees import constant_tree, tree_to_dict
 
 torch.set_num_threads(1)
 
@@ -212,7 +213,7 @@ def test_batched_step_equals_per_sample_loop(fitted, features):
         assert int(s1[0]) == int(next_state[i])
     # The primitive of each row's own state made its prediction.
     expected = obs + base.primitives.forward_all(fsm.inputs(obs, act))[state, torch.arange(64)] \
-        * fsm._sd_d + fsm._mu_d
+        * fsm.model.sd_d + fsm.model.mu_d
     torch.testing.assert_close(next_obs, expected, rtol=1e-5, atol=1e-5)
 
 

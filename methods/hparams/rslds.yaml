@@ -1,13 +1,9 @@
-# Per-env hyperparameters of RSLDSModes (methods/ssm_models.py); keys are __init__ arguments.
+# Hyperparameters of RSLDSModes (methods/ssm_models.py) that differ from its code defaults.
 # Recurrent transitions make each Laplace-EM iteration ~3x dearer than plain SLDS, so fewer
 # restarts and iterations fit the quick profile's limit; max_fit_seconds is the safety net.
 default:
   n_restarts: 2
   num_iters: 15
-  init_em_iters: 25
-  emission_variance: 0.001
-  learn_emissions: true
-  posterior_iters: 10
   max_train_steps: 20000
   max_fit_seconds: 420.0
 pointmass:

@@ -10,13 +10,16 @@ One module per stage, each a set of small tested functions:
 | ``primitives`` | per-mode forward models as one stacked batched network |
 | ``pruning`` | removal of spurious short segments with tolerance eps |
 | ``synthesis`` | active-variant labelling and CART predicate trees |
-| ``fsm`` | the FSM model: batched ``step``, tracking, JSON / DOT export, ``format_fsm`` |
+| ``trees`` | predicate trees as dicts: from CART, simplified, as readable rules |
+| ``fsm`` | the FSM model: batched ``step``, tracking, JSON export |
+| ``render`` | an FSM's JSON as Graphviz DOT and as text (``bench show``) |
 | ``method`` | ``SWMPO``, the suite method (capability ``modes``) |
 """
 
 from __future__ import annotations
 
-from methods.swmpo.fsm import FSM, format_fsm, to_dot
+from methods.swmpo.fsm import FSM
 from methods.swmpo.method import SWMPO
+from methods.swmpo.render import format_fsm, to_dot
 
 __all__ = ["FSM", "SWMPO", "format_fsm", "to_dot"]

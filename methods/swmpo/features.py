@@ -1,4 +1,4 @@
-"""Standardisation and per-transition arrays shared by every SWMPO stage.
+"""Standardisation shared by every SWMPO stage (per-transition arrays: ``bench.episode.Transitions``).
 
 All networks see standardised inputs ``[(o - mu_o) / sd_o, (a - mu_a) / sd_a]`` and predict the
 standardised observation change ``(o' - o - mu_d) / sd_d``; the statistics come from the offline
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from bench.episode import Episode
+from bench.episode import Transitions
 
 _MIN_STD = 1e-6  # constant dimensions (e.g. a wall-clamped coordinate) must not divide by zero
 
@@ -89,39 +89,4 @@ class Standardiser:
                    None if dims is None else tuple(dims))
 
 
-@dataclass
-class Transitions:
-    """Stacked transitions of several episodes, with episode boundaries.
-
-    Attributes:
-        obs, act, nxt: (N, obs_dim), (N, act_dim), (N, obs_dim) float64 raw arrays.
-        starts: (E + 1,) int offsets; episode e holds rows ``starts[e]:starts[e + 1]``.
-    """
-
-    obs: np.ndarray
-    act: np.ndarray
-    nxt: np.ndarray
-    starts: np.ndarray
-
-    @classmethod
-    def of(cls, episodes: Sequence[Episode]) -> Transitions:
-        parts = [ep.transitions() for ep in episodes]
-        lengths = [len(p[1]) for p in parts]
-        cat = [np.concatenate([p[i] for p in parts]).astype(np.float64) for i in range(3)]
-        return cls(*cat, starts=np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64))
-
-    def __len__(self) -> int:
-        return len(self.act)
-
-    def episode_slices(self) -> list[slice]:
-        return [slice(int(a), int(b)) for a, b in zip(self.starts[:-1], self.starts[1:], strict=True)]
-
-    def split(self, values: np.ndarray) -> list[np.ndarray]:
-        """Cut a per-transition array (N, ...) into per-episode pieces."""
-        return [values[s] for s in self.episode_slices()]
-
-    def consecutive_pairs(self) -> np.ndarray:
-        """(P,) indices i such that transitions i and i + 1 belong to the same episode."""
-        last = np.zeros(len(self), dtype=bool)
-        last[self.starts[1:] - 1] = True
-        return np.flatnonzero(~last)
+__all__ = ["Scaler", "Standardiser", "Transitions"]

@@ -26,8 +26,8 @@ thresholds; each threshold is replaced by the largest float32 not above it, whic
 comparisons in float32, so the compiled trees agree with ``DecisionTreeClassifier.predict``.
 
 ``to_json()`` gives states, transitions with each predicate as readable threshold rules, and the
-raw trees (from which ``FSM.from_json`` rebuilds the model exactly); ``to_dot`` and
-``format_fsm`` render that JSON.
+raw trees (from which ``FSM.from_json`` rebuilds the model exactly); ``render`` draws that JSON
+and ``trees`` holds the tree dicts' helpers.
 """
 
 from __future__ import annotations
@@ -39,118 +39,58 @@ import torch
 
 from methods.swmpo.features import Standardiser
 from methods.swmpo.primitives import StackedMLP
+from methods.swmpo.render import to_dot
+from methods.swmpo.trees import FEATURE_SETS, feature_names, float32_at_most, leaf_paths, path_rule, rule_text
 
-FEATURE_SETS = ("transition", "transition+errors")
+
+class PrimitiveModel:
+    """The stacked primitives with the standardisation they were trained with, in torch float32:
+    what both the FSM and the fit's predicate features need."""
+
+    def __init__(self, primitives: StackedMLP, standardiser: Standardiser):
+        self.primitives = primitives
+        dims = standardiser.input_dims
+        self.obs_dim = primitives.n_out
+        self.act_dim = primitives.n_in - (self.obs_dim if dims is None else len(dims))
+        f32 = torch.float32
+        # The primitives' observation inputs: the standardiser's input_dims (None: all).
+        self._input_dims = None if dims is None else torch.as_tensor(dims, dtype=torch.long)
+        keep = slice(None) if dims is None else list(dims)
+        self._mu_o = torch.as_tensor(standardiser.obs.mean[keep], dtype=f32)
+        self._sd_o = torch.as_tensor(standardiser.obs.std[keep], dtype=f32)
+        self._mu_a = torch.as_tensor(standardiser.act.mean, dtype=f32)
+        self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
+        self.mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
+        self.sd_d = torch.as_tensor(standardiser.delta.std, dtype=f32)
+
+    def inputs(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim), (B, act_dim) -> (B, n_in) standardised primitive input."""
+        if self._input_dims is not None:
+            obs = obs.index_select(1, self._input_dims)
+        return torch.cat([(obs - self._mu_o) / self._sd_o, (action - self._mu_a) / self._sd_a], dim=-1)
+
+    @torch.no_grad()
+    def predict(self, obs: torch.Tensor, action: torch.Tensor, mode: torch.Tensor, layers: list) -> torch.Tensor:
+        """(B, obs_dim) next observations, row i from primitive ``mode[i]``."""
+        delta = self.primitives.forward_grouped(self.inputs(obs, action), mode, layers)
+        return obs + delta * self.sd_d + self.mu_d
+
+    @torch.no_grad()
+    def errors(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
+        """(B, M) standardised squared error of every primitive on real transitions."""
+        target = (next_obs - obs - self.mu_d) / self.sd_d
+        return ((self.primitives.forward_all(self.inputs(obs, action)) - target) ** 2).mean(dim=-1).T
 
 
-def feature_names(obs_dim: int, act_dim: int, features: str, n_modes: int) -> list[str]:
-    names = [f"obs[{i}]" for i in range(obs_dim)] + [f"act[{i}]" for i in range(act_dim)]
-    names += [f"next_obs[{i}]" for i in range(obs_dim)]
+@torch.no_grad()
+def predicate_features(model: PrimitiveModel, features: str, obs: torch.Tensor, action: torch.Tensor,
+                       next_obs: torch.Tensor) -> torch.Tensor:
+    """(B, n_features) float32 features the predicates read on real transitions (module doc)."""
+    parts = [obs, action, next_obs]
     if features == "transition+errors":
-        names += [f"logratio[{m}]" for m in range(n_modes)]
-    return names
-
-
-def tree_to_dict(tree: Any, state_ids: np.ndarray) -> dict[str, Any]:
-    """A fitted sklearn ``DecisionTreeClassifier`` as plain lists; leaves carry the FSM state it predicts.
-
-    Args:
-        tree: the fitted classifier (its classes are FSM state ids).
-        state_ids: ``tree.classes_``.
-    """
-    t = tree.tree_
-    leaf = t.children_left == -1
-    nxt = np.where(leaf, np.asarray(state_ids)[t.value[:, 0, :].argmax(axis=1)], -1)
-    return simplify_tree({
-        "feature": np.where(leaf, -1, t.feature).astype(int).tolist(),
-        "threshold": np.where(leaf, 0.0, t.threshold).astype(float).tolist(),
-        "left": t.children_left.astype(int).tolist(),
-        "right": t.children_right.astype(int).tolist(),
-        "next_state": nxt.astype(int).tolist(),
-    })
-
-
-def simplify_tree(tree: dict[str, Any]) -> dict[str, Any]:
-    """Replace every split whose subtree predicts one state everywhere by a leaf.
-
-    CART keeps splits that purify class proportions without changing the predicted class;
-    for the FSM they are dead branches. Predictions are unchanged; nodes are renumbered depth
-    first.
-    """
-    def uniform(node: int) -> int | None:  # the one state a subtree predicts, else None
-        if tree["left"][node] == -1:
-            return tree["next_state"][node]
-        a, b = uniform(tree["left"][node]), uniform(tree["right"][node])
-        return a if a is not None and a == b else None
-
-    out: dict[str, list] = {"feature": [], "threshold": [], "left": [], "right": [], "next_state": []}
-
-    def copy(node: int) -> int:
-        idx = len(out["left"])
-        for key in out:
-            out[key].append(None)
-        only = uniform(node)
-        if tree["left"][node] == -1 or only is not None:
-            out["feature"][idx], out["threshold"][idx] = -1, 0.0
-            out["left"][idx] = out["right"][idx] = -1
-            out["next_state"][idx] = int(only if only is not None else tree["next_state"][node])
-            return idx
-        out["feature"][idx], out["threshold"][idx] = tree["feature"][node], tree["threshold"][node]
-        out["next_state"][idx] = -1
-        out["left"][idx] = copy(tree["left"][node])
-        out["right"][idx] = copy(tree["right"][node])
-        return idx
-
-    copy(0)
-    return out
-
-
-def constant_tree(state: int) -> dict[str, Any]:
-    """A one-leaf tree: always go to ``state``."""
-    return {"feature": [-1], "threshold": [0.0], "left": [-1], "right": [-1], "next_state": [int(state)]}
-
-
-def _float32_at_most(t: float) -> float:
-    """The largest float32 <= t: for float32 x, ``x <= t`` iff ``x <= _float32_at_most(t)``."""
-    t32 = np.float32(t)
-    if float(t32) > t:
-        t32 = np.nextafter(t32, np.float32(-np.inf))
-    return float(t32)
-
-
-def _leaf_paths(tree: dict[str, Any]) -> list[tuple[int, list[tuple[int, bool]]]]:
-    """(leaf node, [(internal node, went_left)]) for every leaf, depth first."""
-    out, stack = [], [(0, [])]
-    while stack:
-        node, path = stack.pop()
-        if tree["left"][node] == -1:
-            out.append((node, path))
-        else:
-            stack.append((tree["right"][node], [*path, (node, False)]))
-            stack.append((tree["left"][node], [*path, (node, True)]))
-    return sorted(out)
-
-
-def _rule(tree: dict[str, Any], path: list[tuple[int, bool]], names: list[str]) -> list[dict[str, Any]]:
-    """A leaf's path as a conjunction with the tightest bound per feature and direction."""
-    upper: dict[int, float] = {}
-    lower: dict[int, float] = {}
-    for node, went_left in path:
-        f, thr = tree["feature"][node], tree["threshold"][node]
-        if went_left:
-            upper[f] = min(upper.get(f, np.inf), thr)
-        else:
-            lower[f] = max(lower.get(f, -np.inf), thr)
-    conds = [{"feature": names[f], "op": ">", "threshold": v} for f, v in lower.items()]
-    conds += [{"feature": names[f], "op": "<=", "threshold": v} for f, v in upper.items()]
-    return sorted(conds, key=lambda c: (c["feature"], c["op"]))
-
-
-def rule_text(rules: list[list[dict[str, Any]]], digits: int = 3) -> str:
-    """Disjunction of conjunctions as text: ``a > 1 and b <= 2 or c > 3``; ``true`` if unconditional."""
-    parts = [" and ".join(f"{c['feature']} {c['op']} {c['threshold']:.{digits}g}" for c in conj) or "true"
-             for conj in rules]
-    return " or ".join(parts)
+        logerr = torch.log(model.errors(obs, action, next_obs) + 1e-6)
+        parts.append(logerr - logerr.min(dim=1, keepdim=True).values)
+    return torch.cat(parts, dim=-1).float()
 
 
 class FSM:
@@ -176,21 +116,11 @@ class FSM:
         self.trees = {int(s): trees[s] for s in self.states}
         self.features = features
         self.state_names = state_names or {s: f"mode {s}" for s in self.states}
-        self.obs_dim = primitives.n_out
-        dims = standardiser.input_dims
-        self.act_dim = primitives.n_in - (self.obs_dim if dims is None else len(dims))
+        self.model = PrimitiveModel(primitives, standardiser)
+        self.obs_dim = self.model.obs_dim
+        self.act_dim = self.model.act_dim
         self.names = feature_names(self.obs_dim, self.act_dim, features, primitives.n_modes)
-        f32 = torch.float32
-        # The primitives' observation inputs: the standardiser's input_dims (None: all).
-        self._input_dims = None if dims is None else torch.as_tensor(dims, dtype=torch.long)
-        keep = slice(None) if dims is None else list(dims)
-        self._mu_o = torch.as_tensor(standardiser.obs.mean[keep], dtype=f32)
-        self._sd_o = torch.as_tensor(standardiser.obs.std[keep], dtype=f32)
-        self._mu_a = torch.as_tensor(standardiser.act.mean, dtype=f32)
-        self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
-        self._mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
         self._layers = primitives.per_mode_layers()  # views, made once: step runs many times
-        self._sd_d = torch.as_tensor(standardiser.delta.std, dtype=f32)
         self._compile()
 
     def _compile(self) -> None:
@@ -203,7 +133,7 @@ class FSM:
             index = {n: offset + i for i, n in enumerate(internal)}
             feats += [tree["feature"][n] for n in internal]
             thrs += [tree["threshold"][n] for n in internal]
-            for leaf, path in _leaf_paths(tree):
+            for leaf, path in leaf_paths(tree):
                 leaf_state.append(s)
                 leaf_next.append(tree["next_state"][leaf])
                 rows.append([(index[n], 1.0 if left else -1.0) for n, left in path])
@@ -221,7 +151,7 @@ class FSM:
         state_column = torch.zeros(max(self.states) + 1, dtype=torch.long)
         state_column[self.states] = torch.arange(len(self.states))
         self._node_feature = torch.as_tensor(feats, dtype=torch.long)
-        self._node_threshold = torch.as_tensor([_float32_at_most(t) for t in thrs], dtype=torch.float32)
+        self._node_threshold = torch.as_tensor([float32_at_most(t) for t in thrs], dtype=torch.float32)
         self._leaf_signs = signs
         self._leaf_left_turns = n_left
         self._leaf_target = target
@@ -237,19 +167,12 @@ class FSM:
 
     def inputs(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(B, obs_dim), (B, act_dim) -> (B, n_in) standardised primitive input."""
-        if self._input_dims is not None:
-            obs = obs.index_select(1, self._input_dims)
-        return torch.cat([(obs - self._mu_o) / self._sd_o, (action - self._mu_a) / self._sd_a], dim=-1)
+        return self.model.inputs(obs, action)
 
-    @torch.no_grad()
     def predicate_features(self, obs: torch.Tensor, action: torch.Tensor,
                            next_obs: torch.Tensor) -> torch.Tensor:
         """(B, n_features) float32 features the predicates read (see module doc)."""
-        parts = [obs, action, next_obs]
-        if self.features == "transition+errors":
-            logerr = torch.log(self.errors(obs, action, next_obs) + 1e-6)
-            parts.append(logerr - logerr.min(dim=1, keepdim=True).values)
-        return torch.cat(parts, dim=-1).float()
+        return predicate_features(self.model, self.features, obs, action, next_obs)
 
     @torch.no_grad()
     def next_state(self, state: torch.Tensor, feats: torch.Tensor) -> torch.Tensor:
@@ -274,18 +197,15 @@ class FSM:
         Returns:
             next_obs (B, obs_dim) float32 and next_state (B,) long.
         """
-        delta = self.primitives.forward_grouped(self.inputs(obs, action), state, self._layers)
-        next_obs = obs + delta * self._sd_d + self._mu_d
+        next_obs = self.model.predict(obs, action, state, self._layers)
         parts = [obs, action, next_obs]
         if self.features == "transition+errors":
             parts.append(self._imagined_logratio.index_select(0, state))
         return next_obs, self.next_state(state, torch.cat(parts, dim=-1))
 
-    @torch.no_grad()
     def errors(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         """(B, M) standardised squared error of every primitive on real transitions."""
-        target = (next_obs - obs - self._mu_d) / self._sd_d
-        return ((self.primitives.forward_all(self.inputs(obs, action)) - target) ** 2).mean(dim=-1).T
+        return self.model.errors(obs, action, next_obs)
 
     @torch.no_grad()
     def track(self, obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
@@ -322,10 +242,10 @@ class FSM:
         for s in self.states:
             tree = self.trees[s]
             by_target: dict[int, list[list[dict[str, Any]]]] = {}
-            for leaf, path in _leaf_paths(tree):
+            for leaf, path in leaf_paths(tree):
                 target = tree["next_state"][leaf]
                 if target != s:
-                    by_target.setdefault(target, []).append(_rule(tree, path, self.names))
+                    by_target.setdefault(target, []).append(path_rule(tree, path, self.names))
             for target, rules in sorted(by_target.items()):
                 transitions.append({"source": s, "target": int(target), "rules": rules,
                                     "text": rule_text(rules)})
@@ -350,37 +270,3 @@ class FSM:
 
     def to_dot(self) -> str:
         return to_dot(self.to_json())
-
-
-def _dot_escape(text: str) -> str:
-    return text.replace("\\", "\\\\").replace('"', '\\"')
-
-
-def to_dot(fsm_json: dict[str, Any]) -> str:
-    """Graphviz DOT of an FSM's JSON: one node per state, one edge per transition with its rule."""
-    lines = ["digraph fsm {", "  rankdir=LR;", "  node [shape=circle];",
-             '  init [shape=box, style=dashed, label="start: best primitive on the first transition"];']
-    names = fsm_json.get("state_names", {})
-    for s in fsm_json["states"]:
-        lines.append(f'  s{s} [label="{_dot_escape(names.get(str(s), f"mode {s}"))}"];')
-    lines += [f"  init -> s{s} [style=dashed];" for s in fsm_json["states"]]
-    for tr in fsm_json["transitions"]:
-        label = "\\nor ".join(_dot_escape(rule_text([conj])) for conj in tr["rules"])
-        lines.append(f'  s{tr["source"]} -> s{tr["target"]} [label="{label}"];')
-    lines.append("}")
-    return "\n".join(lines)
-
-
-def format_fsm(fsm_json: dict[str, Any]) -> str:
-    """Readable text of an FSM's JSON (what ``bench show`` prints for a SWMPO run)."""
-    names = fsm_json.get("state_names", {})
-    head = (f"FSM: {fsm_json['n_states']} states, {fsm_json['n_transitions']} transitions, "
-            f"{fsm_json['n_tree_nodes']} tree nodes; predicates read {fsm_json['features']} features")
-    lines = [head, "initial: " + fsm_json.get("initial", "")]
-    lines.append("states: " + ", ".join(f"{s} ({names.get(str(s), '')})" for s in fsm_json["states"]))
-    for tr in fsm_json["transitions"]:
-        lines.append(f"  {tr['source']} -> {tr['target']} when")
-        lines += [f"      {rule_text([conj])}" for conj in tr["rules"]]
-    if not fsm_json["transitions"]:
-        lines.append("  (no transitions: the FSM stays in its initial state)")
-    return "\n".join(lines)

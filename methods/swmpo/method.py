@@ -32,37 +32,67 @@ are reproducible.
 
 from __future__ import annotations
 
-import contextlib
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
-from threadpoolctl import threadpool_limits
 
-from bench.episode import Episode, ModeDataset
+from bench.episode import Episode, ModeDataset, Transitions
+from bench.threads import single_threaded
 from methods.base import ModeMethod
 from methods.swmpo.decoding import DECODERS, decode_segment, decode_viterbi, state_variances, switch_rate
-from methods.swmpo.features import Standardiser, Transitions
-from methods.swmpo.fsm import FSM, constant_tree, format_fsm
-from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
+from methods.swmpo.features import Standardiser
+from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
+from methods.swmpo.mode_inference import ModeInferenceResult, encoder_inputs, soft_modes, train_mode_inference
 from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
+from methods.swmpo.render import format_fsm
 from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives, mask_errors
 
 
-@contextlib.contextmanager
-def _single_thread() -> Iterator[None]:
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        with threadpool_limits(1):
-            yield
-    finally:
-        torch.set_num_threads(previous)
+@dataclass
+class Structure:
+    """Stages 1-3 from one seed.
+
+    Attributes:
+        eq1: the trained Eq. 1 model and its losses.
+        k: number of modes.
+        auto_scores: silhouette per candidate k (``n_modes="auto"``), else None.
+        kmeans_labels: (N,) stage-2 partition of the offline transitions.
+        labels: (N,) labels after the hard-EM refinement.
+        net: the stacked primitives.
+        errors: (N, k) offline errors of every primitive, absent modes masked.
+    """
+
+    eq1: ModeInferenceResult
+    k: int
+    auto_scores: dict | None
+    kmeans_labels: np.ndarray
+    labels: np.ndarray
+    net: StackedMLP
+    errors: np.ndarray
+
+    @property
+    def present(self) -> np.ndarray:
+        return np.bincount(self.labels, minlength=self.k) > 0
+
+    @property
+    def mean_best_error(self) -> float:
+        return float(self.errors.min(axis=1).mean())
+
+
+@dataclass
+class Synthesis:
+    """Stage 5: the FSM and the pruned best-primitive labels of the episodes it was read from."""
+
+    fsm: FSM
+    labels: list[np.ndarray]
+    n_transitions: int
 
 
 class SWMPO(ModeMethod):
@@ -174,7 +204,7 @@ class SWMPO(ModeMethod):
         return int(np.clip(steps, self.min_steps, self.max_steps))
 
     def _structure(self, dataset: ModeDataset, off: Transitions, x: np.ndarray, y: np.ndarray,
-                   enc: np.ndarray, pairs: np.ndarray, seed: int, lap) -> dict[str, Any]:
+                   enc: np.ndarray, pairs: np.ndarray, seed: int, lap: Callable[[str], None]) -> Structure:
         """Stages 1-3 from one seed: Eq. 1, k-means on z, primitives with hard-EM refinement."""
         # 1. Eq. 1
         eq1 = train_mode_inference(enc, x, y, pairs, z_dim=self.z_dim, width=self.eq1_width,
@@ -213,11 +243,26 @@ class SWMPO(ModeMethod):
         present = np.bincount(labels, minlength=k) > 0
         errors = mask_errors(errors, present)  # a primitive without data never wins
         lap("primitives")
-        return {"eq1": eq1, "k": k, "auto_scores": auto_scores, "kmeans_labels": kmeans_labels,
-                "labels": labels, "net": net, "errors": errors}
+        return Structure(eq1, k, auto_scores, kmeans_labels, labels, net, errors)
+
+    def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
+        """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
+        become the FSM's states and the targets of its predicate trees."""
+        tr = Transitions.of(episodes)
+        model = PrimitiveModel(self.primitives_, self.standardiser_)
+        obs, act, nxt = (torch.as_tensor(a, dtype=torch.float32) for a in (tr.obs, tr.act, tr.nxt))
+        errors = transition_errors(self.primitives_, self.standardiser_.inputs(tr.obs, tr.act),
+                                   self.standardiser_.target(tr.obs, tr.nxt))
+        labels = active_labels(tr.split(mask_errors(errors, self.present_)), self.eps_, self.present_,
+                               self.prune_max_len)
+        feats = predicate_features(model, self.predicate_features, obs, act, nxt).numpy()
+        trees = fit_predicates(tr.split(feats), labels, self.tree_max_depth, self.tree_min_samples_leaf,
+                               self.counterfactual_weight, self.seed)
+        fsm = FSM(self.primitives_, self.standardiser_, sorted(trees), trees, self.predicate_features)
+        return Synthesis(fsm, labels, len(tr))
 
     def fit(self, dataset: ModeDataset) -> SWMPO:
-        with _single_thread():
+        with single_threaded():
             return self._fit(dataset)
 
     def _fit(self, dataset: ModeDataset) -> SWMPO:
@@ -242,41 +287,33 @@ class SWMPO(ModeMethod):
         # transitions best (mean best-primitive error) is kept.
         runs = [self._structure(dataset, off, x, y, enc, pairs, self.seed + 7919 * r, lap)
                 for r in range(max(int(self.n_restarts), 1))]
-        restart_errors = [float(run["errors"].min(axis=1).mean()) for run in runs]
+        restart_errors = [run.mean_best_error for run in runs]
         best = runs[int(np.argmin(restart_errors))]
-        eq1, k, auto_scores = best["eq1"], best["k"], best["auto_scores"]
-        kmeans_labels, labels, net, errors = best["kmeans_labels"], best["labels"], best["net"], best["errors"]
+        k, labels, errors, present = best.k, best.labels, best.errors, best.present
 
         # 4. pruning
-        present = np.bincount(labels, minlength=k) > 0
         emat = error_matrix(errors, labels, k)
         eps = float(self.eps) if self.eps is not None else default_eps(errors[:, present], self.eps_quantile)
         pruned = np.concatenate([prune_labels(lab, err, eps, self.prune_max_len)
                                  for lab, err in zip(off.split(labels), off.split(errors), strict=True)])
         lap("pruning")
 
-        # 5. synthesis on the active budget
-        act_eps = dataset.active or dataset.offline
-        act = Transitions.of(act_eps)
-        act_err = transition_errors(net, std.inputs(act.obs, act.act), std.target(act.obs, act.nxt))
-        act_err = mask_errors(act_err, present)
-        act_labels = active_labels(act.split(act_err), eps, present, self.prune_max_len)
-        fsm0 = FSM(net, std, list(range(k)), {s: constant_tree(s) for s in range(k)}, self.predicate_features)
-        with torch.no_grad():
-            feats = fsm0.predicate_features(*(torch.as_tensor(a, dtype=torch.float32)
-                                              for a in (act.obs, act.act, act.nxt))).numpy()
-        trees = fit_predicates(act.split(feats), act_labels, self.tree_max_depth, self.tree_min_samples_leaf,
-                               self.counterfactual_weight, self.seed)
-        self.fsm_ = FSM(net, std, sorted(trees), trees, self.predicate_features)
+        # 5. synthesis on the active budget (the offline episodes if it is empty)
+        self.n_modes_, self.eps_, self.present_ = k, eps, present
+        self.primitives_, self.standardiser_ = best.net, std
+        synthesis = self.synthesise(dataset.active or dataset.offline)
+        self.fsm_ = synthesis.fsm
         lap("synthesis")
 
-        self.n_modes_ = k
-        self.eps_ = eps
+        # What the decoders read (``decoding`` module).
+        self.state_variances_ = state_variances(errors, pruned, k)
+        self.switch_rate_ = switch_rate(synthesis.labels)
         self.fit_times_ = times
         self.error_matrix_ = emat
+        eq1 = best.eq1
         self.info_ = {
             "n_modes": k,
-            "auto_silhouette": auto_scores,
+            "auto_silhouette": best.auto_scores,
             "restart_errors": restart_errors,
             "eps": eps,
             "eps_source": "given" if self.eps is not None else
@@ -286,16 +323,16 @@ class SWMPO(ModeMethod):
                             "primitives": self._steps(self.primitive_epochs, len(off), k),
                             "refine_per_round": self._steps(self.refine_epochs, len(off), k)},
             "n_active_episodes": len(dataset.active),
-            "n_active_transitions": len(act),
+            "n_active_transitions": synthesis.n_transitions,
             "eq1": {"initial_mse": eq1.initial_mse, "final_mse": eq1.final_mse, "prior_mse": eq1.prior_mse},
-            "kmeans_sizes": np.bincount(kmeans_labels, minlength=k).tolist(),
+            "kmeans_sizes": np.bincount(best.kmeans_labels, minlength=k).tolist(),
             "mode_sizes": np.bincount(pruned, minlength=k).tolist(),
-            "kmeans_agreement_with_final": float(np.mean(kmeans_labels == pruned)),
+            "kmeans_agreement_with_final": float(np.mean(best.kmeans_labels == pruned)),
             "primitive_errors": [None if np.isnan(v) else float(v) for v in np.diag(emat)],
             "error_matrix": [[None if np.isnan(v) else float(v) for v in row] for row in emat],
-            "active_mode_sizes": np.bincount(np.concatenate(act_labels), minlength=k).tolist(),
-            "state_variances": state_variances(errors, pruned, k).tolist(),
-            "switch_rate": switch_rate(act_labels),
+            "active_mode_sizes": np.bincount(np.concatenate(synthesis.labels), minlength=k).tolist(),
+            "state_variances": self.state_variances_.tolist(),
+            "switch_rate": self.switch_rate_,
         }
         return self
 
@@ -305,7 +342,7 @@ class SWMPO(ModeMethod):
         obs, act, nxt = episode.transitions()
         if len(act) == 0:
             return np.zeros(0, dtype=np.int64)
-        with _single_thread():
+        with single_threaded():
             if self.decode == "track":
                 return self.fsm_.track(obs, act, nxt)
             with torch.no_grad():
@@ -313,8 +350,8 @@ class SWMPO(ModeMethod):
                                          for v in (obs, act, nxt))).double().numpy()
         if self.decode == "segment":
             return decode_segment(err, self.fsm_.states, self.eps_, self.prune_max_len)
-        return decode_viterbi(err, self.fsm_.states, np.asarray(self.info_["state_variances"]),
-                              self.info_["switch_rate"], self.fsm_.obs_dim, self.viterbi_temperature)
+        return decode_viterbi(err, self.fsm_.states, self.state_variances_, self.switch_rate_,
+                              self.fsm_.obs_dim, self.viterbi_temperature)
 
     def run_info(self) -> dict[str, Any]:
         fsm_json = self.fsm_.to_json()
@@ -351,6 +388,7 @@ class SWMPO(ModeMethod):
             "fit_times": self.fit_times_,
             "error_matrix": self.error_matrix_.tolist(),
             "eps": self.eps_,
+            "present": self.present_.tolist(),
         }, path)
 
     @classmethod
@@ -365,7 +403,11 @@ class SWMPO(ModeMethod):
         model.fsm_ = FSM.from_json(blob["fsm"], net, Standardiser.from_dict(blob["standardiser"]))
         model.n_modes_ = int(blob["primitives_shape"][0])
         model.eps_ = float(blob["eps"])
+        model.primitives_, model.standardiser_ = net, model.fsm_.standardiser
+        model.present_ = np.asarray(blob["present"], dtype=bool)
         model.info_ = blob["info"]
+        model.state_variances_ = np.asarray(model.info_["state_variances"], dtype=np.float64)
+        model.switch_rate_ = float(model.info_["switch_rate"])
         model.fit_times_ = blob["fit_times"]
         model.error_matrix_ = np.asarray(blob["error_matrix"], dtype=np.float64)
         return model

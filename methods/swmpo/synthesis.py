@@ -34,8 +34,8 @@ from collections.abc import Sequence
 import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
-from methods.swmpo.fsm import constant_tree, tree_to_dict
 from methods.swmpo.pruning import prune_labels
+from methods.swmpo.trees import constant_tree, tree_to_dict
 
 NO_DATA = 1e12  # the error of a primitive that may not be chosen: it never wins, nor sets a minimum
 

@@ -1,2 +1,0 @@
-# Per-env hyperparameters of OracleModes; keys are __init__ arguments.
-default: {}
