@@ -73,9 +73,9 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
     method_specs = [suite.methods().spec(m) for m in methods]
     per_method = split_overrides(overrides or {}, methods)
     specs = []
+    if seeds is not None:
+        check_seeds(seeds)
     for env in env_specs:
-        env_seeds = list(seeds) if seeds is not None else list(range(env.budget(profile).n_seeds))
-        check_seeds(env_seeds)
         for method in method_specs:
             method_tasks = [t for t in tasks if t in method.capabilities]
             if not method_tasks:
@@ -83,9 +83,10 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
             check_extra(method)
             for task in method_tasks:
                 params = run_params(method.id, env.id, per_method[method.id], task)
+                n_default = env.budget(profile).default_seeds(task)
                 specs += [RunSpec(method.id, env.id, seed, profile, params,
                                   protocol.protocol_params(env.id, profile, seed, task), task)
-                          for seed in env_seeds]
+                          for seed in (seeds if seeds is not None else range(n_default))]
     return specs
 
 

@@ -44,6 +44,7 @@ class Budget:
         eval_every: real steps between evaluations of a control run's deterministic policy.
         eval_episodes: episodes per evaluation, on a separate evaluation env.
         control_time_limit_s: a control run that would exceed this stops with status ``failed``.
+        rl_seeds: seeds a control matrix runs by default (0: ``n_seeds``).
     """
 
     offline_episodes: int
@@ -56,6 +57,10 @@ class Budget:
     eval_every: int = 0
     eval_episodes: int = 0
     control_time_limit_s: float = 3600.0
+    rl_seeds: int = 0
+
+    def default_seeds(self, task: str) -> int:
+        return self.rl_seeds or self.n_seeds if task == "control" else self.n_seeds
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,12 @@ register(MethodSpec("random", "methods.reference:RandomModes",
                     description="reference: sticky random labels with the true mode count"))
 register(MethodSpec("hmm", "methods.hmm:HMMModes",
                     description="hmmlearn GaussianHMM on standardised [o, a, o' - o]"))
-register(MethodSpec("swmpo", "methods.swmpo:SWMPO", description="SWMPO: soft modes, primitives, pruned FSM"))
+register(MethodSpec("swmpo", "methods.swmpo:SWMPO", capabilities=("modes", "control"),
+                    description="SWMPO: soft modes, primitives, pruned FSM; control: MBPO in the FSM"))
+register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
+                    description="Stable-Baselines3 SAC on the real env (model-free)"))
+register(MethodSpec("mbrl", "methods.mbrl:MBRL", capabilities=("control",),
+                    description="MBPO with a monolithic MLP-ensemble world model trained online"))
 register(MethodSpec("slds", "methods.ssm_models:SLDSModes", **SSM,
                     description="ssm SLDS (latent dim = obs dim, actions as inputs), Laplace-EM, best-ELBO restarts"))
 register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", **SSM,

@@ -44,6 +44,9 @@ import torch
 from bench.episode import Episode, ModeDataset, Transitions
 from bench.threads import single_threaded
 from methods.base import ModeMethod
+from methods.model_based import LOOP_DEFAULTS, ModelBasedSAC
+from methods.sac import SAC_DEFAULTS
+from methods.swmpo.control import FSMWorldModel
 from methods.swmpo.decoding import DECODERS, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser
 from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
@@ -95,8 +98,12 @@ class Synthesis:
     n_transitions: int
 
 
-class SWMPO(ModeMethod):
-    """Structured world model: soft modes, k-means, neural primitives, pruning, FSM synthesis.
+CONTROL_PARAMS = ("resynthesis_every", *LOOP_DEFAULTS, *SAC_DEFAULTS)
+
+
+class SWMPO(ModeMethod, ModelBasedSAC):
+    """Structured world model: soft modes, k-means, neural primitives, pruning, FSM synthesis;
+    for ``control``, the MBPO loop with the FSM as world model (``control`` module).
 
     Args:
         n_modes: number of modes k; None: the dataset's true count; ``"auto"``: the k in
@@ -131,8 +138,16 @@ class SWMPO(ModeMethod):
             mean best-primitive error on the offline transitions is kept. One Eq. 1 solution can
             separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
             0.60 accuracy), and that is visible without labels in the primitives' error.
+        resynthesis_every: control only: real steps between re-syntheses of the FSM's predicates
+            from the growing active data (0: never; ``control`` module doc).
+        model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size, real_ratio:
+            control only: the MBPO loop's (``methods.model_based``), as for ``mbrl``.
+        sac_*, gradient_steps: control only: the SAC hyperparameters every control method shares
+            (``methods.sac``).
         seed: seeds every stage.
     """
+
+    task_params = {"control": CONTROL_PARAMS}
 
     def __init__(
         self,
@@ -164,8 +179,26 @@ class SWMPO(ModeMethod):
         decode: str = "viterbi",
         viterbi_temperature: float = 0.5,
         n_restarts: int = 3,
+        resynthesis_every: int = 1000,
+        model_update_every: int = LOOP_DEFAULTS["model_update_every"],
+        rollout_batch_size: int = LOOP_DEFAULTS["rollout_batch_size"],
+        rollout_horizon: int = LOOP_DEFAULTS["rollout_horizon"],
+        model_buffer_size: int = LOOP_DEFAULTS["model_buffer_size"],
+        real_ratio: float = LOOP_DEFAULTS["real_ratio"],
+        sac_learning_rate: float = SAC_DEFAULTS["sac_learning_rate"],
+        sac_batch_size: int = SAC_DEFAULTS["sac_batch_size"],
+        sac_gamma: float = SAC_DEFAULTS["sac_gamma"],
+        sac_tau: float = SAC_DEFAULTS["sac_tau"],
+        sac_net_width: int = SAC_DEFAULTS["sac_net_width"],
+        sac_learning_starts: int = SAC_DEFAULTS["sac_learning_starts"],
+        sac_ent_coef: str = SAC_DEFAULTS["sac_ent_coef"],
+        gradient_steps: int = SAC_DEFAULTS["gradient_steps"],
         seed: int = 0,
     ):
+        ModelBasedSAC.__init__(self, model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size,
+                               real_ratio, sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width,
+                               sac_learning_starts, sac_ent_coef, gradient_steps, seed)
+        self.resynthesis_every = resynthesis_every
         self.n_restarts = n_restarts
         self.obs_dims = obs_dims
         self.decode = decode
@@ -353,14 +386,39 @@ class SWMPO(ModeMethod):
         return decode_viterbi(err, self.fsm_.states, self.state_variances_, self.switch_rate_,
                               self.fsm_.obs_dim, self.viterbi_temperature)
 
+    # -- control (the MBPO loop's hooks) --------------------------------------------------------
+
+    def _init_world_model(self, dataset: ModeDataset, env: Any) -> FSMWorldModel:
+        """The FSM of the modes stages, fitted on the offline data only."""
+        self.fit(dataset)
+        self.synthesis_base_ = list(dataset.active)
+        self.resyntheses_: list[dict[str, Any]] = []
+        return FSMWorldModel(self.fsm_)
+
+    def _update_world_model(self, episodes: list[Episode], n_steps: int) -> None:
+        """Re-synthesise the predicates on schedule; the primitives stay as fitted offline."""
+        last = self.resyntheses_[-1]["step"] if self.resyntheses_ else 0
+        if not self.resynthesis_every or n_steps - last < self.resynthesis_every:
+            return
+        usable = [ep for ep in episodes if len(ep) >= 2]
+        with single_threaded():
+            synthesis = self.synthesise(self.synthesis_base_ + usable)
+        self.fsm_ = self.wm_.fsm = synthesis.fsm
+        self.resyntheses_.append({"step": n_steps, "n_transitions": synthesis.n_transitions,
+                                  "n_states": len(synthesis.fsm.states),
+                                  "n_tree_nodes": synthesis.fsm.n_tree_nodes()})
+
     def run_info(self) -> dict[str, Any]:
         fsm_json = self.fsm_.to_json()
-        return {
+        info = {
             **self.info_,
             "fsm_size": {k: fsm_json[k] for k in ("n_states", "n_transitions", "n_tree_nodes")},
             "fit_times_s": dict(self.fit_times_),
             "fsm": fsm_json,
         }
+        if hasattr(self, "sac_"):  # a control run
+            info.update({**ModelBasedSAC.run_info(self), "resyntheses": self.resyntheses_})
+        return info
 
     @staticmethod
     def describe_run(info: dict[str, Any]) -> str:
