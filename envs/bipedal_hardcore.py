@@ -85,6 +85,7 @@ from typing import Any, NamedTuple
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # headless rgb_array rendering with pygame
 
+import Box2D
 import gymnasium as gym
 import numpy as np
 from gymnasium.envs.box2d import bipedal_walker as bw
@@ -262,6 +263,11 @@ class BipedalHardcoreEnv(bw.BipedalWalker, RecordConstructorArgs):
         self.terrain_replay = replay_terrain(rng)
         self.column_states = self.terrain_replay.states
         self.surface = surface_profile(self.terrain_replay)
+        # A fresh Box2D world per reset: a reused one keeps contact and broad-phase state from the
+        # last episode, so a used instance diverged from a fresh one under the same seed after
+        # ~40-130 steps. gymnasium's reset then finds nothing to destroy and builds in the new world.
+        self._destroy()
+        self.world = Box2D.b2World()
         self._in_reset = True
         try:
             super().reset(seed=inner_seed)

@@ -34,3 +34,31 @@ def test_rows_split_by_configuration(tmp_path):
     assert board.loc["default", "n_seeds"] == 2
     assert abs(board.loc["default", "levenshtein_accuracy_mean"] - 0.985) < 1e-9
     assert abs(board.loc["decode=track", "levenshtein_accuracy_mean"] - 0.85) < 1e-9
+
+
+def _control_record(method: str, seed: int, final: float) -> str:
+    return RunRecord(run_id=f"{method}-c-{seed}", method=method, env="pointmass", seed=seed, profile="quick",
+                     status="ok", error=None, metrics={"final_eval_return": final, "auc_eval_return": final / 2},
+                     params={}, protocol={}, wall_time_s=1.0, started_at="", version="0", git_commit="x",
+                     task="control", settings="default").to_json()
+
+
+def test_control_records_make_the_rl_board_and_never_the_mode_board(tmp_path):
+    lines = [_control_record("sac", s, v) for s, v in enumerate((1.0, 2.0, 3.0, 10.0))]
+    lines.append(_record("swmpo", {}, 0, 0.9))
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    rl = table("control", tmp_path).set_index("method")
+    assert rl.loc["sac", "n_seeds"] == 4 and abs(rl.loc["sac", "final_eval_return_mean"] - 4.0) < 1e-9
+    assert abs(rl.loc["sac", "final_eval_return_iqm"] - 2.5) < 1e-9  # the middle two of four
+    assert rl.loc["sac", "final_eval_return_ci_low"] <= 2.5 <= rl.loc["sac", "final_eval_return_ci_high"]
+    assert set(table("modes", tmp_path)["method"]) == {"swmpo"}
+
+
+def test_leaderboard_without_records_writes_nothing_and_exits_2(tmp_path):
+    from bench.cli import main
+
+    out = tmp_path / "boards"
+    out.mkdir()
+    (out / "mode_id.csv").write_text("kept\n")
+    assert main(["leaderboard", "--results", str(tmp_path / "typo"), "--out", str(out)]) == 2
+    assert (out / "mode_id.csv").read_text() == "kept\n" and not (out / "rl.csv").exists()
