@@ -23,6 +23,14 @@ def _xy(episodes: Sequence[Episode]) -> tuple[np.ndarray, np.ndarray]:
     return transition_features(episodes), np.concatenate([e.transition_modes for e in episodes])
 
 
+def mode_classifiers(seed: int = 0) -> dict[str, object]:
+    """The supervised mode classifiers on [o, a, o' - o] (unfitted): QDA and a random forest."""
+    return {
+        "qda": make_pipeline(StandardScaler(), QuadraticDiscriminantAnalysis(reg_param=1e-3)),
+        "forest": RandomForestClassifier(n_estimators=100, min_samples_leaf=2, n_jobs=1, random_state=seed),
+    }
+
+
 def identifiability(offline: Sequence[Episode], active: Sequence[Episode], seed: int = 0) -> dict[str, float]:
     """Supervised mode accuracy on the active variant from [o, a, o' - o].
 
@@ -36,12 +44,7 @@ def identifiability(offline: Sequence[Episode], active: Sequence[Episode], seed:
     """
     x, y = _xy(offline)
     xt, yt = _xy(active)
-    scores = {}
-    for name, clf in (
-        ("qda", make_pipeline(StandardScaler(), QuadraticDiscriminantAnalysis(reg_param=1e-3))),
-        ("forest", RandomForestClassifier(n_estimators=100, min_samples_leaf=2, n_jobs=1, random_state=seed)),
-    ):
-        scores[name] = float(np.mean(clf.fit(x, y).predict(xt) == yt))
+    scores = {name: float(np.mean(clf.fit(x, y).predict(xt) == yt)) for name, clf in mode_classifiers(seed).items()}
     return {"accuracy": max(scores.values()), **scores, "majority_share": float(np.bincount(yt).max() / len(yt))}
 
 

@@ -9,11 +9,14 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import importlib.util
+import logging
 import random
+import re
 import resource
 import signal
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -22,7 +25,7 @@ import numpy as np
 from bench import protocol, provenance, suite
 from bench.control import evaluate_control
 from bench.hparams import method_class, run_params, settings, split_overrides
-from bench.metrics import score_episodes
+from bench.metrics import apply_mapping, match_labels, score_episodes
 from bench.records import RunRecord
 from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
 from bench.threads import single_threaded
@@ -57,6 +60,50 @@ def time_limit(seconds: float | None, what: str) -> Iterator[None]:
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+
+
+MAX_WARNINGS = 20  # distinct messages kept per record
+_NUMBER = re.compile(r"[-+]?\d[\d.]*(?:e[-+]?\d+)?")
+
+
+@contextlib.contextmanager
+def captured_warnings() -> Iterator[list[str]]:
+    """Collect the warnings and the WARNING-and-up log records raised in the block instead of
+    printing them (hmmlearn logs "Model is not converging" from EM; a matrix printed dozens).
+
+    Messages that differ only in their numbers count as one: the first text is kept, with
+    ``(xN)`` when it recurred; at most ``MAX_WARNINGS`` distinct ones, then a count of the rest.
+    """
+    seen: dict[str, list] = {}  # text with numbers masked -> [first text, count]
+    dropped = 0
+    out: list[str] = []
+
+    def keep(text: str) -> None:
+        nonlocal dropped
+        key = _NUMBER.sub("#", text)
+        if key in seen:
+            seen[key][1] += 1
+        elif len(seen) < MAX_WARNINGS:
+            seen[key] = [text, 1]
+        else:
+            dropped += 1
+
+    class Collect(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            keep(f"{record.name}: {record.getMessage()}")
+
+    handler = Collect(logging.WARNING)
+    root = logging.getLogger()
+    root.addHandler(handler)  # with a root handler, logging's last resort no longer prints to stderr
+    try:
+        with warnings.catch_warnings():  # the filters in force stay; only the printing changes
+            warnings.showwarning = lambda message, category, *args, **kwargs: keep(f"{category.__name__}: {message}")
+            yield out
+    finally:
+        root.removeHandler(handler)
+        out += [text if n == 1 else f"{text} (x{n})" for text, n in seen.values()]
+        if dropped:
+            out.append(f"... and {dropped} more warning(s)")
 
 
 def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, profile: str,
@@ -101,7 +148,7 @@ def _seed_everything(seed: int) -> None:
 def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dict[str, list]]:
     """Fit the method on the protocol's training data and score it on the test episodes."""
     method_spec = suite.methods().spec(spec.method)
-    dataset, test = protocol.build(spec.env, spec.protocol)
+    dataset, test = protocol.build(spec.env, spec.protocol, offline_labels=method_spec.train_labels)
     method = method_class(spec.method)(**spec.params, seed=spec.seed)
     t0 = time.perf_counter()
     method.fit(dataset)
@@ -110,11 +157,16 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dic
     t0 = time.perf_counter()
     predictions = [np.asarray(method.predict_modes(ep), dtype=np.int64) for ep in shown]
     predict_time = time.perf_counter() - t0
-    metrics = score_episodes([ep.transition_modes for ep in test], predictions)
+    truth = [ep.transition_modes for ep in test]
+    metrics = score_episodes(truth, predictions)
     metrics["fit_time_s"] = fit_time
     metrics["predict_time_s"] = predict_time
+    # The first test episode's labels, predictions under the scorer's pooled label matching: the
+    # mode timeline figure (bench.plots) is drawn from records, without re-fitting.
+    matched = apply_mapping(predictions[0], match_labels(truth, predictions))
     info = {"train_transitions": sum(len(e) for e in dataset.episodes),
-            "test_transitions": sum(len(e) for e in test), **method.run_info()}
+            "test_transitions": sum(len(e) for e in test), **method.run_info(),
+            "timeline": {"true": [int(v) for v in truth[0]], "predicted": [int(v) for v in matched]}}
     return metrics, info, {}
 
 
@@ -136,15 +188,18 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     curves: dict[str, list] = {}
     error = None
     label = "?"
-    try:
-        label = settings(spec.method, spec.env, spec.params, spec.task)
-        _seed_everything(spec.seed)
-        limit = spec.protocol.get("fit_time_limit_s")
-        what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"
-        with single_threaded(), time_limit(limit, what):
-            metrics, info, curves = EVALUATORS[spec.task](spec)
-    except Exception as exc:  # recorded, and the matrix goes on
-        error = f"{type(exc).__name__}: {exc}"
+    with captured_warnings() as caught:
+        try:
+            label = settings(spec.method, spec.env, spec.params, spec.task)
+            _seed_everything(spec.seed)
+            limit = spec.protocol.get("fit_time_limit_s")
+            what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"
+            with single_threaded(), time_limit(limit, what):
+                metrics, info, curves = EVALUATORS[spec.task](spec)
+        except Exception as exc:  # recorded, and the matrix goes on
+            error = f"{type(exc).__name__}: {exc}"
+    if caught:
+        info["warnings"] = caught
     # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
     # when a worker ran several, exact for the first run of a process.
     info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -114,6 +114,8 @@ class MethodSpec:
         entry_point: ``"module:Class"`` of an estimator following scikit-learn conventions.
         capabilities: subset of ``CAPABILITIES``.
         sees_labels: reference methods (the oracle) are handed test labels; nothing else is.
+        train_labels: the method is trained on the labelled offline episodes (the supervised
+            reference); it still predicts test modes from unlabelled episodes.
         extra: the pip extra that provides its optional dependency, if any.
         extra_module: the module whose presence proves the extra is installed.
         install_hint: how to install the extra (shown when it is missing).
@@ -125,6 +127,7 @@ class MethodSpec:
     entry_point: str
     capabilities: tuple[str, ...] = ("modes",)
     sees_labels: bool = False
+    train_labels: bool = False
     extra: str | None = None
     extra_module: str | None = None
     install_hint: str = ""

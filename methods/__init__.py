@@ -26,6 +26,8 @@ SSM = {"extra": "ssm", "extra_module": "ssm", "install_hint": SSM_INSTALL_HINT}
 
 register(MethodSpec("oracle", "methods.reference:OracleModes", sees_labels=True,
                     description="reference: returns the ground-truth modes (scores 1.0)"))
+register(MethodSpec("supervised", "methods.supervised:SupervisedModes", train_labels=True,
+                    description="reference ceiling: QDA or forest on labelled offline [o, a, o' - o]"))
 register(MethodSpec("random", "methods.reference:RandomModes",
                     description="reference: sticky random labels with the true mode count"))
 register(MethodSpec("hmm", "methods.hmm:HMMModes",
