@@ -1,4 +1,4 @@
-"""``bench``: list, collect, diagnose, run, leaderboard, show.
+"""``bench``: list, collect, diagnose, run, leaderboard, report, show.
 
 Bad input prints one line on stderr and exits 2, before anything is written.
 """
@@ -158,6 +158,14 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from bench import report
+
+    out = report.write(args.results, args.out) if args.out else report.write(args.results)
+    print(f"wrote {out}")
+    return 0
+
+
 def cmd_show(args: argparse.Namespace) -> int:
     from bench import records
     from bench.hparams import method_class
@@ -165,6 +173,18 @@ def cmd_show(args: argparse.Namespace) -> int:
     record = records.find(args.results, args.run_id)
     if record is None:
         raise UsageError(f"no run {args.run_id!r} in {records.records_path(args.results)}")
+    if args.dot or args.png:
+        if "fsm" not in record.info:
+            raise UsageError(f"run {record.run_id} has no FSM in its record (SWMPO runs have one)")
+        if args.dot:
+            from methods.swmpo.render import to_dot  # the FSM JSON is SWMPO's format
+
+            print(to_dot(record.info["fsm"]))
+        if args.png:
+            from bench.plots import fsm_png
+
+            print(f"wrote {fsm_png(record.info['fsm'], args.png)}", file=sys.stderr if args.dot else sys.stdout)
+        return 0
     summary: dict[str, Any] = {k: getattr(record, k) for k in
                                ("run_id", "method", "env", "task", "seed", "profile", "status", "error",
                                 "metrics", "params", "settings", "wall_time_s", "started_at", "git_commit")}
@@ -221,9 +241,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output folder (default: the suite's leaderboards/)")
     p.set_defaults(func=cmd_leaderboard)
 
+    p = sub.add_parser("report", help="write a Markdown report (tables, figures, provenance) of the records")
+    p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.add_argument("--out", help="output folder (default: leaderboards/report/)")
+    p.set_defaults(func=cmd_report)
+
     p = sub.add_parser("show", help="print one run's record (and a SWMPO run's FSM)")
     p.add_argument("run_id")
     p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.add_argument("--dot", action="store_true", help="print only the run's FSM, as Graphviz DOT")
+    p.add_argument("--png", metavar="FILE", help="render the run's FSM to FILE (Graphviz dot, else matplotlib)")
     p.set_defaults(func=cmd_show)
     return parser
 

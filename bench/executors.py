@@ -2,11 +2,15 @@
 
 ``local`` (default) is a process pool of ``workers`` processes (in-process when 1); ``ray`` sends
 ``run_one`` to a Ray cluster (imported lazily; ``pip install 'modebench[ray]'``; it connects to
-``$RAY_ADDRESS`` when set, else starts a local Ray).
+``$RAY_ADDRESS`` when set, else starts a local Ray), one CPU per run. Ray's workers get the
+driver's ``$MODEBENCH_DATA``, so a dataset folder on a shared filesystem serves every node.
+A run that fails inside ``run_one`` is a ``failed`` record either way; under Ray, so is a run
+whose worker died (out of memory, a lost node) once Ray's retries are spent.
 """
 
 from __future__ import annotations
 
+import datetime as dt
 import multiprocessing
 import os
 import threading
@@ -14,6 +18,8 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+from bench import provenance
+from bench.data import DATA_ENV_VAR
 from bench.harness import run_one
 from bench.records import RunRecord
 from bench.specs import RunSpec
@@ -60,12 +66,30 @@ def run_ray(specs: list[RunSpec], workers: int) -> Iterator[RunRecord]:
     except ImportError:
         raise RuntimeError("the ray executor needs ray: pip install 'modebench[ray]'") from None
     if not ray.is_initialized():
-        ray.init(address=os.environ.get("RAY_ADDRESS"), ignore_reinit_error=True, log_to_driver=False)
+        env_vars = {DATA_ENV_VAR: os.environ[DATA_ENV_VAR]} if DATA_ENV_VAR in os.environ else {}
+        ray.init(address=os.environ.get("RAY_ADDRESS"), ignore_reinit_error=True, log_to_driver=False,
+                 runtime_env={"env_vars": env_vars})
     remote = ray.remote(num_cpus=1)(run_one)
-    pending = [remote.remote(spec.to_dict()) for spec in specs]
+    pending = {remote.remote(spec.to_dict()): spec for spec in specs}
     while pending:
-        done, pending = ray.wait(pending, num_returns=1)
-        yield ray.get(done[0])
+        done, _ = ray.wait(list(pending), num_returns=1)
+        spec = pending.pop(done[0])
+        try:
+            record = ray.get(done[0])
+        except ray.exceptions.RayError as exc:  # not from run_one, which records its own failures
+            cause = getattr(exc, "cause", None) or exc
+            record = failed_record(spec, f"{type(cause).__name__}: {cause}")
+        yield record
+
+
+def failed_record(spec: RunSpec, error: str) -> RunRecord:
+    """The record of a run that never returned one (its worker died)."""
+    return RunRecord(
+        run_id=spec.run_id, method=spec.method, env=spec.env, seed=spec.seed, profile=spec.profile,
+        status="failed", error=error, metrics={}, params=spec.params, protocol=spec.protocol, wall_time_s=0.0,
+        started_at=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"), version=provenance.suite_version(),
+        git_commit=provenance.git_commit(), packages=provenance.package_versions(), task=spec.task, settings="?",
+    )
 
 
 def check_executor(executor: str) -> None:

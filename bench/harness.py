@@ -167,7 +167,25 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dic
     info = {"train_transitions": sum(len(e) for e in dataset.episodes),
             "test_transitions": sum(len(e) for e in test), **method.run_info(),
             "timeline": {"true": [int(v) for v in truth[0]], "predicted": [int(v) for v in matched]}}
+    stages = method.stage_labels()
+    if stages:
+        info["stage_accuracy"] = stage_accuracy(spec, stages)
     return metrics, info, {}
+
+
+def stage_accuracy(spec: RunSpec, stages: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+    """Hungarian-matched framewise accuracy of each of a method's stage labellings of its training
+    transitions against the true modes (``ModeMethod.stage_labels``), keyed ``group/stage``; for
+    diagnosis only, after the method is fitted."""
+    groups = protocol.load(spec.env, spec.protocol)
+    out = {}
+    for group, by_stage in stages.items():
+        episodes = protocol.pooled(groups[group])
+        truth = np.concatenate([ep.transition_modes for ep in episodes]) if episodes else np.zeros(0, np.int64)
+        for stage, labels in by_stage.items():
+            if len(labels) == len(truth) and len(truth):
+                out[f"{group}/{stage}"] = float(np.mean(apply_mapping(labels, match_labels(truth, labels)) == truth))
+    return out
 
 
 # task -> evaluator(spec) -> (metrics, info, curves)

@@ -6,8 +6,15 @@ method with several tasks lists the hyperparameters only one task reads in its c
 ``task_params``; a run of another task neither records them nor rejects them.
 
 Two values are resolved per env when a run is built (``run_params``): ``n_modes: null`` is the
-env's mode count and ``obs_dims: dynamics`` the env's ``dynamics_dims`` (the observation dims
+env's mode count and ``obs_dims`` / ``error_dims: dynamics`` the env's ``dynamics_dims`` (the observation dims
 whose change carries the dynamics; all dims where an env names none).
+
+Ranges and choices are declared next to the hyperparameters, in the spirit of scikit-learn's
+``_parameter_constraints``: a method class's ``param_constraints`` maps a name to one constraint
+or a tuple of alternatives, and a value is valid when any alternative accepts it. An alternative
+is an interval in mathematical notation (``"[1, inf)"``, ``"(0, 1]"``; for numbers, bools
+excluded), a set of allowed values (``{"viterbi", "filter"}``), or ``None``. ``resolve`` checks
+every resolved value, so a bad one fails before any run.
 """
 
 from __future__ import annotations
@@ -15,6 +22,8 @@ from __future__ import annotations
 import functools
 import inspect
 import json
+import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -25,10 +34,12 @@ from bench.registry import load_entry_point
 
 HARNESS_OWNED = ("seed",)  # set per run by the harness, never by the user
 DYNAMICS = "dynamics"
+DIMS_PARAMS = ("obs_dims", "error_dims")  # observation-dim lists that may read "dynamics"
 
 
 class HParamError(ValueError):
-    """An unknown hyperparameter, a value of the wrong type, or a malformed override."""
+    """An unknown hyperparameter, a value of the wrong type or outside its declared constraints, or a
+    malformed override."""
 
 
 def signature_defaults(cls: type) -> dict[str, Any]:
@@ -90,6 +101,48 @@ def _coerce(method: str, key: str, value: Any, default: Any) -> Any:
     )
 
 
+_INTERVAL = re.compile(r"^([\[(])\s*(\S+?)\s*,\s*(\S+?)\s*([\])])$")
+
+
+def _in_interval(interval: str, value: Any) -> bool:
+    match = _INTERVAL.match(interval)
+    if match is None:
+        raise ValueError(f"malformed interval {interval!r}; write e.g. '[1, inf)'")
+    left, low, high, right = match.groups()
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+        return False
+    low_ok = value >= float(low) if left == "[" else value > float(low)
+    return low_ok and (value <= float(high) if right == "]" else value < float(high))
+
+
+def _accepts(alternative: Any, value: Any) -> bool:
+    if alternative is None:
+        return value is None
+    if isinstance(alternative, str):
+        return _in_interval(alternative, value)
+    return isinstance(value, (str, int, float)) and not isinstance(value, bool) and value in alternative
+
+
+def _describe(alternative: Any) -> str:
+    if alternative is None:
+        return "None"
+    if isinstance(alternative, str):
+        return f"in {alternative}"
+    return "one of " + ", ".join(repr(v) for v in sorted(alternative, key=str))
+
+
+def check_constraints(method_id: str, cls: type, params: dict[str, Any], sources: dict[str, str]) -> None:
+    """Raise HParamError on the first value that no alternative of its constraint accepts."""
+    for key, constraint in getattr(cls, "param_constraints", {}).items():
+        if key not in params:
+            continue  # another task's hyperparameter
+        alternatives = constraint if isinstance(constraint, tuple) else (constraint,)
+        if not any(_accepts(a, params[key]) for a in alternatives):
+            allowed = " or ".join(_describe(a) for a in alternatives)
+            raise HParamError(f"{method_id}: {key} must be {allowed}, got {params[key]!r} "
+                              f"({sources.get(key, 'code default')})")
+
+
 def method_class(method_id: str) -> type:
     return load_entry_point(suite.methods().spec(method_id).entry_point)
 
@@ -110,6 +163,7 @@ def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None
     name, table = _table(method_id)
     layers = [table.get("default") or {}, table.get(env_id) or {}, overrides or {}]
     resolved = {k: v for k, v in defaults.items() if k not in HARNESS_OWNED and k not in other_tasks}
+    sources: dict[str, str] = {}
     for source, layer in zip((f"{name} default", f"{name} {env_id}", "--set"), layers):
         for key, value in layer.items():
             if key in HARNESS_OWNED:
@@ -121,9 +175,11 @@ def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None
             if key in other_tasks:
                 continue
             resolved[key] = _coerce(method_id, key, value, defaults[key])
+            sources[key] = source
     missing = [k for k, v in resolved.items() if v is inspect.Parameter.empty]
     if missing:
         raise HParamError(f"{method_id}: no value for {', '.join(missing)}")
+    check_constraints(method_id, cls, resolved, sources)
     return resolved
 
 
@@ -145,9 +201,10 @@ def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = N
     params = resolve(method_id, env_id, overrides, task)
     if "n_modes" in params and params["n_modes"] is None:
         params["n_modes"] = suite.envs().spec(env_id).n_modes
-    if params.get("obs_dims") == DYNAMICS:
-        dims = env_dynamics_dims(env_id)
-        params["obs_dims"] = None if dims is None else list(dims)
+    for key in DIMS_PARAMS:
+        if params.get(key) == DYNAMICS:
+            dims = env_dynamics_dims(env_id)
+            params[key] = None if dims is None else list(dims)
     return params
 
 

@@ -6,18 +6,20 @@ Usage:
     .venv/bin/python benchmarks/control_perf.py --steps 12000 --methods mbrl --set gradient_steps=2
     .venv/bin/python benchmarks/control_perf.py --methods --rollouts 1024 --horizon 30  # rollouts only
 
-Everything runs on one thread. Methods learn on the held-out active layout (time limit of the
-quick profile) with their resolved hyperparameters (``methods/hparams/<id>.yaml``, then
-``--set``; the code defaults if the method is not registered yet); the env is wrapped to count
-its steps. For the rollout figures each world model in ``WORLD_MODELS`` is fitted on behaviour-
-policy episodes of the same layout, then ``--rollouts`` branched rollouts of ``--horizon`` steps
-run from real transitions: "model step" times ``wm.step`` alone, "rollout" all of
-``model_based.model_rollout`` (an untrained SAC actor's sampled actions, reward and termination
-functions, rows stopping on termination). Throughputs are model transitions per second, the
-median of ``--repeats`` runs. On a shared machine the absolute figures are noisy.
+Everything runs on one thread. Each method is built with its resolved ``control``
+hyperparameters (``methods/hparams/<id>.yaml``, then ``--set``, which applies to the methods that
+have the key) and learns as the harness runs it: on the active layout through the harness's
+step counter, with the quick profile's unlabelled dataset and time limit, but with
+``--steps`` real steps and no evaluations. For the rollout figures each world model in
+``WORLD_MODELS`` is fitted on that dataset, then ``--rollouts`` branched rollouts of
+``--horizon`` steps run from real transitions of it: "model step" times ``wm.step`` alone,
+"rollout" all of ``model_based.model_rollout`` (an untrained SAC actor's sampled actions, the
+reward and termination functions, rows stopping on termination). Throughputs are model
+transitions per second, the median of ``--repeats`` runs. On a shared machine the absolute
+figures are noisy.
 
-Adding a world model = one entry in ``WORLD_MODELS``: ``name -> fit(episodes, seed) -> WorldModel``;
-adding a control method = one entry in ``CONTROL_METHODS``.
+Adding a world model = one entry in ``WORLD_MODELS``: ``name -> fit(dataset, seed) -> WorldModel``.
+Every registered method with the ``control`` capability can be timed (``--methods``).
 """
 
 from __future__ import annotations
@@ -29,25 +31,24 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bench.episode import Episode, stack_transitions  # noqa: E402
+from bench.episode import ModeDataset, stack_transitions  # noqa: E402
 from methods.base import WorldModel  # noqa: E402
 
 ENV_ID = "pointmass"
-CONTROL_METHODS = {"sac": "methods.sac:SACAgent", "mbrl": "methods.mbrl:MBRL"}
+PROFILE = "quick"
 
 
-def fit_mlp_ensemble(episodes: list[Episode], seed: int) -> WorldModel:
-    """MBRL's ensemble (default shape) after 1,000 Adam steps on the episodes."""
+def fit_mlp_ensemble(dataset: ModeDataset, seed: int) -> WorldModel:
+    """MBRL's ensemble (default shape) after 1,000 Adam steps on the dataset."""
     from methods.mbrl import MBRL, EnsembleDynamics
 
     p = MBRL().get_params()
-    data = stack_transitions(episodes)
+    data = stack_transitions(dataset.episodes)
     wm = EnsembleDynamics(data[0].shape[1], data[1].shape[1], p["ensemble_size"], p["model_width"],
                           p["model_depth"], p["model_lr"], seed)
     wm.fit_scalers(*data)
@@ -55,66 +56,59 @@ def fit_mlp_ensemble(episodes: list[Episode], seed: int) -> WorldModel:
     return wm
 
 
-WORLD_MODELS: dict[str, Callable[[list[Episode], int], WorldModel]] = {"mlp-ensemble": fit_mlp_ensemble}
+def fit_swmpo_fsm(dataset: ModeDataset, seed: int) -> WorldModel:
+    """SWMPO's FSM (its pointmass hyperparameters) fitted on the dataset, as its control task does."""
+    from bench.hparams import run_params
+    from methods.swmpo import SWMPO
+    from methods.swmpo.control import FSMWorldModel
+
+    model = SWMPO(**run_params("swmpo", ENV_ID, task="modes"), seed=seed).fit(dataset)
+    return FSMWorldModel(model.fsm_)
 
 
-class StepCounter(gym.Wrapper):
-    def __init__(self, env: gym.Env):
-        super().__init__(env)
-        self.steps = 0
-
-    def step(self, action):
-        self.steps += 1
-        return super().step(action)
+WORLD_MODELS: dict[str, Callable[[ModeDataset, int], WorldModel]] = {"mlp-ensemble": fit_mlp_ensemble,
+                                                                      "swmpo-fsm": fit_swmpo_fsm}
 
 
-def method_params(method_id: str, overrides: dict) -> dict:
-    from bench.hparams import resolve
-    from bench.registry import UnknownIdError
+def protocol_data(seed: int) -> tuple[dict, ModeDataset]:
+    from bench import protocol
 
-    try:
-        return resolve(method_id, ENV_ID, overrides)
-    except UnknownIdError:
-        return dict(overrides)  # not registered yet: code defaults
+    params = protocol.protocol_params(ENV_ID, PROFILE, seed, "control")
+    return params, protocol.build(ENV_ID, params)[0]
 
 
 def time_learning(method_id: str, steps: int, overrides: dict, seed: int) -> dict:
-    from bench.registry import load_entry_point
+    from bench.control import StepCounter
+    from bench.hparams import method_class, resolve, signature_defaults
     from bench.rollout import make_env
-    from envs import ENVS
 
-    spec = ENVS.spec(ENV_ID)
-    cls = load_entry_point(CONTROL_METHODS[method_id])
-    method = cls(**method_params(method_id, overrides), seed=seed)
-    envs: list[StepCounter] = []
-
-    def factory(s: int) -> gym.Env:
-        envs.append(StepCounter(make_env(ENV_ID, spec.active_variant[0], spec.budget("quick").episode_steps)))
-        return envs[-1]
-
+    cls = method_class(method_id)
+    known = signature_defaults(cls)
+    params = resolve(method_id, ENV_ID, {k: v for k, v in overrides.items() if k in known}, task="control")
+    method = cls(**params, seed=seed)
+    p, dataset = protocol_data(seed)
+    tally = {"steps": 0, "budget": steps, "episode_steps": [], "episode_returns": []}
     calls = []
     start = time.perf_counter()
-    method.learn(factory, steps, None, calls.append)
+    method.learn(lambda s: StepCounter(make_env(ENV_ID, p["active_variant"], p["episode_steps"]), tally, s),
+                 steps, dataset, calls.append)
     wall = time.perf_counter() - start
-    assert sum(e.steps for e in envs) == steps == len(calls), "budget not matched"
+    assert tally["steps"] == steps == len(calls), "budget not matched"
     return {"wall_s": wall, "steps_per_s": steps / wall, "run_info": method.run_info()}
 
 
-def time_rollouts(name: str, fit: Callable, n_rollouts: int, horizon: int, repeats: int, seed: int) -> dict:
+def time_rollouts(fit: Callable, n_rollouts: int, horizon: int, repeats: int, seed: int) -> dict:
     from stable_baselines3 import SAC
 
-    from bench.rollout import make_env, rollout
-    from envs import ENVS
+    from bench.rollout import make_env
     from methods.model_based import model_rollout
     from methods.sac import SACAgent, sac_kwargs
 
-    spec = ENVS.spec(ENV_ID)
-    variant, t_max = spec.active_variant[0], spec.budget("quick").episode_steps
-    episodes = rollout(ENV_ID, variant, 10, t_max, seed)
+    p, dataset = protocol_data(seed)
     t0 = time.perf_counter()
-    wm = fit(episodes, seed)
+    wm = fit(dataset, seed)
     fit_s = time.perf_counter() - t0
-    env = make_env(ENV_ID, variant, t_max)
+    env = make_env(ENV_ID, p["active_variant"], p["episode_steps"])
     sac = SAC("MlpPolicy", env, **sac_kwargs(SACAgent(seed=seed), 1000))
 
     def policy(obs: np.ndarray) -> np.ndarray:
@@ -122,23 +116,22 @@ def time_rollouts(name: str, fit: Callable, n_rollouts: int, horizon: int, repea
             a = sac.actor(torch.as_tensor(obs), deterministic=False).numpy()
         return sac.policy.unscale_action(a)
 
-    obs, act, nxt = (x.astype(np.float32) for x in stack_transitions(episodes))
+    obs, act, nxt = (x.astype(np.float32) for x in stack_transitions(dataset.active or dataset.offline))
     rng = np.random.default_rng(seed)
     idx = rng.integers(0, len(obs), n_rollouts)
     o, a, n = obs[idx], act[idx], nxt[idx]
+    actions = policy(n)  # the model step's cost does not depend on the actions' values
     base = env.unwrapped
 
     def model_steps() -> int:
         state, cur = wm.initial_state(o, a, n), n
         for _ in range(horizon):
-            cur, state = wm.step(state, cur, policy_actions, rng)
+            cur, state = wm.step(state, cur, actions, rng)
         return n_rollouts * horizon
 
     def full() -> int:
-        out = model_rollout(wm, policy, base.reward_fn, base.termination_fn, o, a, n, horizon, rng)
-        return len(out["obs"])
+        return len(model_rollout(wm, policy, base.reward_fn, base.termination_fn, o, a, n, horizon, rng)["obs"])
 
-    policy_actions = policy(n)
     result = {"fit_s": fit_s}
     for key, fn in (("model_step", model_steps), ("rollout", full)):
         rates = []
@@ -152,41 +145,38 @@ def time_rollouts(name: str, fit: Callable, n_rollouts: int, horizon: int, repea
 
 
 def main() -> None:
+    from bench import suite
     from bench.hparams import parse_overrides
+    from bench.threads import single_threaded
 
+    control = [m.id for m in suite.methods() if "control" in m.capabilities]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2000, help="real env steps per method")
-    parser.add_argument("--methods", nargs="*", default=list(CONTROL_METHODS), choices=list(CONTROL_METHODS))
+    parser.add_argument("--methods", nargs="*", default=["sac", "mbrl"], choices=control)
     parser.add_argument("--world-models", nargs="*", default=list(WORLD_MODELS), choices=list(WORLD_MODELS))
-    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
-                        help="hyperparameter overrides (applied to every method that has the key)")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="hyperparameter overrides")
     parser.add_argument("--rollouts", type=int, default=1024)
     parser.add_argument("--horizon", type=int, default=30)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
 
-    torch.set_num_threads(1)
-    import envs  # noqa: F401  (gymnasium ids)
-    from bench.hparams import signature_defaults
-    from bench.registry import load_entry_point
-
     overrides = parse_overrides(args.set)
-    for m in args.methods:
-        known = signature_defaults(load_entry_point(CONTROL_METHODS[m]))
-        r = time_learning(m, args.steps, {k: v for k, v in overrides.items() if k in known}, args.seed)
-        info = r["run_info"]
-        parts = [f"{label} {info[k]:.1f} s" for k, label in
-                 (("model_train_time_s", "model training"), ("rollout_time_s", "rollouts")) if k in info]
-        print(f"{m:6s} {args.steps} real steps: {r['wall_s']:.1f} s wall, {r['steps_per_s']:.1f} steps/s; "
-              f"{info['sac_updates']} SAC updates (gradient_steps={info['gradient_steps']})"
-              + (f"; {', '.join(parts)}, {info['model_updates']} model updates" if parts else ""))
-    for name in args.world_models:
-        r = time_rollouts(name, WORLD_MODELS[name], args.rollouts, args.horizon, args.repeats, args.seed)
-        print(f"{name}: {args.rollouts} rollouts x {args.horizon}: model step "
-              f"{r['model_step_transitions_per_s']:,.0f} transitions/s; full rollout "
-              f"{r['rollout_transitions_per_s']:,.0f} transitions/s ({r['rollout_transitions']} transitions); "
-              f"fit {r['fit_s']:.1f} s")
+    with single_threaded():
+        for m in args.methods:
+            r = time_learning(m, args.steps, overrides, args.seed)
+            info = r["run_info"]
+            parts = [f"{label} {info[k]:.1f} s" for k, label in
+                     (("model_train_time_s", "model training"), ("rollout_time_s", "rollouts")) if k in info]
+            print(f"{m:6s} {args.steps} real steps: {r['wall_s']:.1f} s wall, {r['steps_per_s']:.1f} steps/s; "
+                  f"{info['sac_updates']} SAC updates (gradient_steps={info['gradient_steps']})"
+                  + (f"; {', '.join(parts)}, {info['model_updates']} model updates" if parts else ""), flush=True)
+        for name in args.world_models:
+            r = time_rollouts(WORLD_MODELS[name], args.rollouts, args.horizon, args.repeats, args.seed)
+            print(f"{name}: {args.rollouts} rollouts x {args.horizon}: model step "
+                  f"{r['model_step_transitions_per_s']:,.0f} transitions/s; full rollout "
+                  f"{r['rollout_transitions_per_s']:,.0f} transitions/s ({r['rollout_transitions']} transitions); "
+                  f"fit {r['fit_s']:.1f} s")
 
 
 if __name__ == "__main__":

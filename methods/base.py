@@ -36,6 +36,13 @@ class ModeMethod(BaseEstimator):
         """Extra JSON-serialisable facts about the fitted model for the run record."""
         return {}
 
+    def stage_labels(self) -> dict[str, dict[str, np.ndarray]]:
+        """Labels the fitted method gave its own training transitions at each of its stages:
+        ``{"offline": {stage: (N,) over dataset.offline's transitions in order}, "active": {...}}``.
+        The harness scores them against the true modes, for diagnosis only; the method never
+        sees that score."""
+        return {}
+
     def _resolved_n_modes(self, dataset: ModeDataset) -> int:
         n = getattr(self, "n_modes", None)
         return int(n) if n is not None else int(dataset.n_modes)

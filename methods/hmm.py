@@ -27,6 +27,15 @@ from methods.base import ModeMethod
 class HMMModes(ModeMethod):
     """hmmlearn ``GaussianHMM`` on standardised transition features."""
 
+    param_constraints = {
+        "n_modes": (None, "[1, inf)"),
+        "covariance_type": {"full", "diag", "spherical", "tied"},
+        "n_iter": "[1, inf)",
+        "tol": "[0, inf)",
+        "n_restarts": "[1, inf)",
+        "decode": {"viterbi", "filter"},
+    }
+
     def __init__(
         self,
         n_modes: int | None = None,

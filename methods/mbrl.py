@@ -19,6 +19,10 @@ units) of the model on the real transitions that arrived since the previous upda
 trains on them: an out-of-sample one-step error.
 
 Torch runs on one thread in float32; initialisation and minibatches come from ``seed``.
+
+The defaults are sized for the quick profile (``benchmarks/control_perf.py``, one thread, a
+lightly loaded 2-core machine): a 12,000-step PointMass run took 225 s, of which 45 model
+updates x 200 Adam steps took 79 s and the rollouts 7 s; SAC alone took 138 s.
 """
 
 from __future__ import annotations
@@ -133,6 +137,17 @@ class EnsembleDynamics:
 
 class MBRL(ModelBasedSAC):
     """MBPO with a monolithic MLP-ensemble world model (``EnsembleDynamics``)."""
+
+    param_constraints = {
+        **ModelBasedSAC.param_constraints,
+        "ensemble_size": "[1, inf)",
+        "model_width": "[1, inf)",
+        "model_depth": "[0, inf)",
+        "model_lr": "(0, inf)",
+        "model_batch_size": "[1, inf)",
+        "model_train_steps": "[1, inf)",
+        "pretrain_steps": "[1, inf)",
+    }
 
     def __init__(
         self,

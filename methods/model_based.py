@@ -12,8 +12,10 @@
       state at their next observation comes from ``wm.initial_state(obs, act, next_obs)``, and
       ``model_rollout`` runs the model ``rollout_horizon`` steps from there with the current
       policy's stochastic actions (``rng`` given: the model may sample), rewards and terminations
-      from ``env.unwrapped.reward_fn / termination_fn``; a row stops when it terminates (or its
-      prediction is not finite). The transitions go to a FIFO model buffer of ``model_buffer_size``.
+      from ``env.unwrapped.reward_fn / termination_fn``; a row stops when it terminates, and is
+      dropped when its prediction is not finite or leaves the real next observations' range
+      widened by half its width on each side. The transitions go to a FIFO model buffer of
+      ``model_buffer_size``.
 3. Each of SB3's own ``gradient_steps`` SAC updates per real step samples a batch of which
    ``real_ratio`` comes from the real replay buffer and the rest from the model buffer (all real
    until the first rollout); ``MixedReplayBuffer`` does the mixing, SB3's ``train`` is unchanged.
@@ -42,7 +44,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from bench.episode import Episode, ModeDataset
 from bench.threads import single_threaded
 from methods.base import ControlMethod, WorldModel
-from methods.sac import SAC_DEFAULTS, StepCallback, sac_kwargs
+from methods.sac import SAC_DEFAULTS, SACAgent, StepCallback, sac_kwargs
 
 Array = np.ndarray
 
@@ -109,7 +111,7 @@ def model_rollout(wm: WorldModel, policy: Callable[[Array], Array],
         ok = np.isfinite(nxt).all(axis=1)
         if bounds is not None:
             ok &= ((nxt >= bounds[0]) & (nxt <= bounds[1])).all(axis=1)
-        if not ok.all():  # a diverged prediction is dropped, never trained on
+        if not ok.all():  # a diverged or out-of-range prediction is dropped, never trained on
             cur, act, nxt, state = cur[ok], act[ok], nxt[ok], _take(state, np.flatnonzero(ok))
         rew = np.asarray(reward_fn(cur, act, nxt), dtype=np.float32)
         done = np.asarray(termination_fn(cur, act, nxt), dtype=bool)
@@ -198,6 +200,15 @@ class ModelBasedSAC(ControlMethod):
 
     Subclasses take every argument below (SAC's shared ones and this loop's) plus their own.
     """
+
+    param_constraints = {
+        **SACAgent.param_constraints,
+        "model_update_every": "[1, inf)",
+        "rollout_batch_size": "[1, inf)",
+        "rollout_horizon": "[1, inf)",
+        "model_buffer_size": "[1, inf)",
+        "real_ratio": "[0, 1]",
+    }
 
     def __init__(
         self,

@@ -11,6 +11,8 @@ from methods.base import ModeMethod
 class OracleModes(ModeMethod):
     """Returns the ground-truth mode of every transition (the harness hands it labels)."""
 
+    param_constraints = {"n_modes": (None, "[1, inf)")}
+
     def __init__(self, n_modes: int | None = None, seed: int = 0):
         self.n_modes = n_modes
         self.seed = seed
@@ -30,6 +32,8 @@ class RandomModes(ModeMethod):
     uniformly, so segments have a realistic length (mean 1 / (1 - stickiness) steps) and the
     baseline is not trivially bad at segment-level metrics.
     """
+
+    param_constraints = {"n_modes": (None, "[1, inf)"), "stickiness": "[0, 1)"}
 
     def __init__(self, n_modes: int | None = None, stickiness: float = 0.95, seed: int = 0):
         self.n_modes = n_modes

@@ -91,6 +91,16 @@ class StepCallback(BaseCallback):
 class SACAgent(ControlMethod):
     """Stable-Baselines3 SAC on the real env; the offline dataset is ignored."""
 
+    param_constraints = {
+        "sac_learning_rate": "(0, inf)",
+        "sac_batch_size": "[1, inf)",
+        "sac_gamma": "[0, 1]",
+        "sac_tau": "(0, 1]",
+        "sac_net_width": "[1, inf)",
+        "sac_learning_starts": "[0, inf)",
+        "gradient_steps": "[1, inf)",
+    }
+
     def __init__(
         self,
         sac_learning_rate: float = SAC_DEFAULTS["sac_learning_rate"],

@@ -216,6 +216,14 @@ class ARHMMModes(_SSMModes):
     """
 
     _objective_name = "log_probability"
+    param_constraints = {
+        "n_modes": (None, "[1, inf)"),
+        "n_restarts": "[1, inf)",
+        "num_em_iters": "[1, inf)",
+        "kappa": "[0, inf)",
+        "max_train_steps": (None, "[1, inf)"),
+        "max_fit_seconds": (None, "(0, inf)"),
+    }
 
     def __init__(
         self,
@@ -272,6 +280,16 @@ class SLDSModes(_SSMModes):
 
     _objective_name = "elbo"
     _transitions = "standard"
+    param_constraints = {
+        "n_modes": (None, "[1, inf)"),
+        "n_restarts": "[1, inf)",
+        "num_iters": "[1, inf)",
+        "init_em_iters": "[1, inf)",
+        "emission_variance": "(0, inf)",
+        "posterior_iters": "[1, inf)",
+        "max_train_steps": (None, "[1, inf)"),
+        "max_fit_seconds": (None, "(0, inf)"),
+    }
 
     def __init__(
         self,

@@ -56,14 +56,23 @@ class Standardiser:
     act: Scaler
     delta: Scaler
     input_dims: tuple[int, ...] | None = None
+    error_dims: tuple[int, ...] | None = None
 
     @classmethod
-    def fit(cls, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray,
-            input_dims: Sequence[int] | None = None) -> Standardiser:
-        dims = None if input_dims is None else tuple(int(d) for d in input_dims)
-        if dims is not None and (not dims or min(dims) < 0 or max(dims) >= obs.shape[1]):
-            raise ValueError(f"obs_dims must be observation dims in [0, {obs.shape[1]}), got {list(dims)}")
-        return cls(Scaler.fit(obs), Scaler.fit(act), Scaler.fit(nxt - obs), dims)
+    def fit(cls, obs: np.ndarray, act: np.ndarray, nxt: np.ndarray, input_dims: Sequence[int] | None = None,
+            error_dims: Sequence[int] | None = None) -> Standardiser:
+        def checked(name: str, given: Sequence[int] | None) -> tuple[int, ...] | None:
+            dims = None if given is None else tuple(int(d) for d in given)
+            if dims is not None and (not dims or min(dims) < 0 or max(dims) >= obs.shape[1]):
+                raise ValueError(f"{name} must be observation dims in [0, {obs.shape[1]}), got {list(dims)}")
+            return dims
+
+        return cls(Scaler.fit(obs), Scaler.fit(act), Scaler.fit(nxt - obs), checked("obs_dims", input_dims),
+                   checked("error_dims", error_dims))
+
+    def error_part(self, target: np.ndarray) -> np.ndarray:
+        """The ``error_dims`` columns of a standardised change (all of them when None)."""
+        return target if self.error_dims is None else target[:, list(self.error_dims)]
 
     def obs_inputs(self, obs: np.ndarray) -> np.ndarray:
         """(N, len(input_dims)) float32 standardised observation dims the networks read."""
@@ -80,13 +89,14 @@ class Standardiser:
 
     def to_dict(self) -> dict[str, Any]:
         return {"obs": self.obs.to_dict(), "act": self.act.to_dict(), "delta": self.delta.to_dict(),
-                "input_dims": None if self.input_dims is None else list(self.input_dims)}
+                "input_dims": None if self.input_dims is None else list(self.input_dims),
+                "error_dims": None if self.error_dims is None else list(self.error_dims)}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Standardiser:
-        dims = data.get("input_dims")
+        dims, err = data.get("input_dims"), data.get("error_dims")
         return cls(*(Scaler.from_dict(data[k]) for k in ("obs", "act", "delta")),
-                   None if dims is None else tuple(dims))
+                   None if dims is None else tuple(dims), None if err is None else tuple(err))
 
 
 __all__ = ["Scaler", "Standardiser", "Transitions"]

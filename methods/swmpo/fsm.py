@@ -62,6 +62,9 @@ class PrimitiveModel:
         self._sd_a = torch.as_tensor(standardiser.act.std, dtype=f32)
         self.mu_d = torch.as_tensor(standardiser.delta.mean, dtype=f32)
         self.sd_d = torch.as_tensor(standardiser.delta.std, dtype=f32)
+        err = standardiser.error_dims
+        self._error_dims = None if err is None else torch.as_tensor(err, dtype=torch.long)
+        self.n_error_dims = self.obs_dim if err is None else len(err)
 
     def inputs(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         """(B, obs_dim), (B, act_dim) -> (B, n_in) standardised primitive input."""
@@ -77,9 +80,13 @@ class PrimitiveModel:
 
     @torch.no_grad()
     def errors(self, obs: torch.Tensor, action: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
-        """(B, M) standardised squared error of every primitive on real transitions."""
+        """(B, M) standardised squared error (mean over the error dims) of every primitive on real
+        transitions."""
         target = (next_obs - obs - self.mu_d) / self.sd_d
-        return ((self.primitives.forward_all(self.inputs(obs, action)) - target) ** 2).mean(dim=-1).T
+        sq = (self.primitives.forward_all(self.inputs(obs, action)) - target) ** 2
+        if self._error_dims is not None:
+            sq = sq.index_select(-1, self._error_dims)
+        return sq.mean(dim=-1).T
 
 
 @torch.no_grad()

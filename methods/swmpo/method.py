@@ -131,6 +131,12 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         auto_candidates: the k tried by ``n_modes="auto"``.
         obs_dims: observation dims the networks read (None: all); they predict every dim's
             change. Per env, like hmm's ``obs_dims``: PointMass's positions carry no dynamics.
+        error_dims: observation dims whose predicted change identifies the mode (None: all, the
+            paper): Eq. 1's input and target, and the primitive errors that label, prune, select
+            restarts, decode and feed the predicates. The primitives still learn and predict the
+            change of every dim, so the FSM stays a full world model. ``"dynamics"``: the env's
+            ``dynamics_dims`` (choice, not in the paper; lidar-racing's LiDAR ranges change with
+            the track's geometry, which no input carries, and swamped the speed and yaw entries).
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
@@ -148,6 +154,36 @@ class SWMPO(ModeMethod, ModelBasedSAC):
     """
 
     task_params = {"control": CONTROL_PARAMS}
+    param_constraints = {
+        **ModelBasedSAC.param_constraints,
+        "n_modes": (None, {"auto"}, "[1, inf)"),
+        "z_dim": "[1, inf)",
+        "eq1_width": "[1, inf)",
+        "eq1_depth": "[0, inf)",
+        "eq1_predictor": {"linear", "mlp"},
+        "beta": "[0, inf)",
+        "eq1_epochs": "(0, inf)",
+        "primitive_width": "[1, inf)",
+        "primitive_depth": "[0, inf)",
+        "primitive_epochs": "(0, inf)",
+        "refine_rounds": "[0, inf)",
+        "refine_epochs": "(0, inf)",
+        "min_steps": "[1, inf)",
+        "max_steps": "[1, inf)",
+        "batch_size": "[1, inf)",
+        "lr": "(0, inf)",
+        "eps": (None, "[0, inf)"),
+        "eps_quantile": "[0, 1]",
+        "prune_max_len": (None, "[1, inf)"),
+        "predicate_features": {"transition", "transition+errors"},
+        "tree_max_depth": (None, "[1, inf)"),
+        "tree_min_samples_leaf": "[1, inf)",
+        "counterfactual_weight": "[0, inf)",
+        "decode": set(DECODERS),
+        "viterbi_temperature": "(0, inf)",
+        "n_restarts": "[1, inf)",
+        "resynthesis_every": "[0, inf)",
+    }
 
     def __init__(
         self,
@@ -176,6 +212,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         counterfactual_weight: float = 0.3,
         auto_candidates: tuple[int, ...] = (2, 3, 4, 5, 6),
         obs_dims: list | None = None,
+        error_dims: list | None = None,
         decode: str = "viterbi",
         viterbi_temperature: float = 0.5,
         n_restarts: int = 3,
@@ -201,6 +238,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.resynthesis_every = resynthesis_every
         self.n_restarts = n_restarts
         self.obs_dims = obs_dims
+        self.error_dims = error_dims
         self.decode = decode
         self.viterbi_temperature = viterbi_temperature
         self.n_modes = n_modes
@@ -236,11 +274,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         steps = int(np.ceil(epochs * n_rows / (self.batch_size * n_modes)))
         return int(np.clip(steps, self.min_steps, self.max_steps))
 
-    def _structure(self, dataset: ModeDataset, off: Transitions, x: np.ndarray, y: np.ndarray,
+    def _structure(self, dataset: ModeDataset, off: Transitions, x: np.ndarray, y: np.ndarray, y_id: np.ndarray,
                    enc: np.ndarray, pairs: np.ndarray, seed: int, lap: Callable[[str], None]) -> Structure:
         """Stages 1-3 from one seed: Eq. 1, k-means on z, primitives with hard-EM refinement."""
         # 1. Eq. 1
-        eq1 = train_mode_inference(enc, x, y, pairs, z_dim=self.z_dim, width=self.eq1_width,
+        eq1 = train_mode_inference(enc, x, y_id, pairs, z_dim=self.z_dim, width=self.eq1_width,
                                    depth=self.eq1_depth, beta=self.beta, predictor=self.eq1_predictor,
                                    steps=self._steps(self.eq1_epochs, len(pairs), 1),
                                    batch_size=self.batch_size, lr=self.lr, seed=seed)
@@ -265,12 +303,13 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
                                self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr,
                                seed)
-        errors = transition_errors(net, x, y)
+        dims = self.standardiser_.error_dims
+        errors = transition_errors(net, x, y, dims=dims)
         for r in range(self.refine_rounds):
             labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
             net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
                                    batch_size=self.batch_size, lr=self.lr, seed=seed + 1 + r, net=net)
-            errors = transition_errors(net, x, y)
+            errors = transition_errors(net, x, y, dims=dims)
         if self.refine_rounds:
             labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
         present = np.bincount(labels, minlength=k) > 0
@@ -285,7 +324,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         model = PrimitiveModel(self.primitives_, self.standardiser_)
         obs, act, nxt = (torch.as_tensor(a, dtype=torch.float32) for a in (tr.obs, tr.act, tr.nxt))
         errors = transition_errors(self.primitives_, self.standardiser_.inputs(tr.obs, tr.act),
-                                   self.standardiser_.target(tr.obs, tr.nxt))
+                                   self.standardiser_.target(tr.obs, tr.nxt), dims=self.standardiser_.error_dims)
         labels = active_labels(tr.split(mask_errors(errors, self.present_)), self.eps_, self.present_,
                                self.prune_max_len)
         feats = predicate_features(model, self.predicate_features, obs, act, nxt).numpy()
@@ -311,14 +350,16 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             clock = now
 
         off = Transitions.of(dataset.offline)
-        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims)
+        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims, self.error_dims)
+        self.standardiser_ = std
         x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
-        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y)
+        y_id = std.error_part(y)  # what identifies the mode (Eq. 1's input and target)
+        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y_id)
         pairs = off.consecutive_pairs()
 
         # Stages 1-3 from n_restarts seeds; the restart whose primitives explain the offline
         # transitions best (mean best-primitive error) is kept.
-        runs = [self._structure(dataset, off, x, y, enc, pairs, self.seed + 7919 * r, lap)
+        runs = [self._structure(dataset, off, x, y, y_id, enc, pairs, self.seed + 7919 * r, lap)
                 for r in range(max(int(self.n_restarts), 1))]
         restart_errors = [run.mean_best_error for run in runs]
         best = runs[int(np.argmin(restart_errors))]
@@ -333,11 +374,13 @@ class SWMPO(ModeMethod, ModelBasedSAC):
 
         # 5. synthesis on the active budget (the offline episodes if it is empty)
         self.n_modes_, self.eps_, self.present_ = k, eps, present
-        self.primitives_, self.standardiser_ = best.net, std
+        self.primitives_ = best.net
         synthesis = self.synthesise(dataset.active or dataset.offline)
         self.fsm_ = synthesis.fsm
         lap("synthesis")
 
+        self.stage_labels_ = {"offline": {"kmeans": best.kmeans_labels, "refined": labels, "pruned": pruned},
+                              "active": {"synthesis": np.concatenate(synthesis.labels)}}
         # What the decoders read (``decoding`` module).
         self.state_variances_ = state_variances(errors, pruned, k)
         self.switch_rate_ = switch_rate(synthesis.labels)
@@ -384,7 +427,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         if self.decode == "segment":
             return decode_segment(err, self.fsm_.states, self.eps_, self.prune_max_len)
         return decode_viterbi(err, self.fsm_.states, self.state_variances_, self.switch_rate_,
-                              self.fsm_.obs_dim, self.viterbi_temperature)
+                              self.fsm_.model.n_error_dims, self.viterbi_temperature)
+
+    def stage_labels(self) -> dict[str, dict[str, np.ndarray]]:
+        return self.stage_labels_
 
     # -- control (the MBPO loop's hooks) --------------------------------------------------------
 

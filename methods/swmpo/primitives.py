@@ -116,12 +116,16 @@ def train_primitives(inputs: np.ndarray, targets: np.ndarray, labels: np.ndarray
 
 @torch.no_grad()
 def transition_errors(net: StackedMLP, inputs: np.ndarray, targets: np.ndarray,
-                      chunk: int = 32768) -> np.ndarray:
-    """(N, M) float64 squared error (mean over dimensions) of every primitive on every transition."""
+                      chunk: int = 32768, dims: tuple[int, ...] | None = None) -> np.ndarray:
+    """(N, M) float64 squared error (mean over the ``dims`` of the change, all when None) of every
+    primitive on every transition."""
     x = torch.as_tensor(inputs, dtype=torch.float32)
     y = torch.as_tensor(targets, dtype=torch.float32)
-    parts = [((net.forward_all(x[i : i + chunk]) - y[i : i + chunk]) ** 2).mean(dim=-1).T
-             for i in range(0, len(x), chunk)]
+    keep = None if dims is None else torch.as_tensor(dims, dtype=torch.long)
+    parts = []
+    for i in range(0, len(x), chunk):
+        sq = (net.forward_all(x[i : i + chunk]) - y[i : i + chunk]) ** 2
+        parts.append((sq if keep is None else sq.index_select(-1, keep)).mean(dim=-1).T)
     return torch.cat(parts).double().numpy()
 
 

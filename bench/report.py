@@ -1,0 +1,155 @@
+"""``bench report``: a Markdown report of a results folder: the leaderboards as tables, the
+figures of ``bench.plots``, failed runs and provenance (commits, package versions, profiles,
+seeds, wall time).
+
+Everything is read from the records, nothing from the clock or the machine, so the same
+records give the same bytes (``report.md``; the figures beside it).
+"""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from bench import leaderboard, plots, records
+from bench.records import RunRecord
+
+REPORT_DIR = leaderboard.LEADERBOARD_DIR / "report"
+REPORT_FILE = "report.md"
+COLUMNS = {
+    "modes": ["env", "method", "profile", "settings", "n_seeds", "levenshtein_accuracy_iqm",
+              "levenshtein_accuracy_ci_low", "levenshtein_accuracy_ci_high", "levenshtein_accuracy_mean",
+              "levenshtein_accuracy_std", "segment_levenshtein_accuracy_mean", "accuracy_mean", "nmi_mean",
+              "fit_time_s_mean"],
+    "control": ["env", "method", "profile", "settings", "n_seeds", "final_eval_return_iqm",
+                "final_eval_return_ci_low", "final_eval_return_ci_high", "final_eval_return_mean",
+                "auc_eval_return_iqm", "model_error_h1_mean", "model_error_h30_mean", "learn_time_s_mean"],
+}
+TITLES = {"modes": "Mode identification", "control": "Control"}
+FIGURES = {
+    "mode_accuracy": "Mode accuracy: IQM over seeds with a 95% stratified-bootstrap interval.",
+    "mode_timeline": "Mode timelines: true modes of one test episode and each method's predictions "
+                     "(matched to the true labels as scored; grey: a label left unmatched).",
+    "reward_curves": "Reward curves: mean evaluation return over seeds, 95% stratified-bootstrap band.",
+    "probability_of_improvement": "Probability of improvement: P(row > column) over seeds on the headline "
+                                  "metric, averaged over the envs both ran.",
+    "fsm": "SWMPO's FSM (the first seed's modes run per env).",
+}
+
+
+def _cell(value) -> str:
+    if isinstance(value, float):
+        return "" if pd.isna(value) else f"{value:.3f}"
+    return str(value).replace("|", "\\|")
+
+
+def markdown_table(frame: pd.DataFrame, columns: Sequence[str]) -> list[str]:
+    columns = [c for c in columns if c in frame]
+    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(_cell(row[c]) for c in columns) + " |" for _, row in frame.iterrows()]
+    return lines
+
+
+def _seed_text(seeds: Sequence[int]) -> str:
+    """[0, 1, 2, 5] -> "0-2, 5"."""
+    seeds, parts, i = sorted(set(seeds)), [], 0
+    while i < len(seeds):
+        j = i
+        while j + 1 < len(seeds) and seeds[j + 1] == seeds[j] + 1:
+            j += 1
+        parts.append(str(seeds[i]) if i == j else f"{seeds[i]}-{seeds[j]}")
+        i = j + 1
+    return ", ".join(parts)
+
+
+def _hours(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:.2f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.1f} s"
+
+
+def _counts(values) -> str:
+    """"a (2), b (1)": each distinct value with how many records have it."""
+    return ", ".join(f"{v} ({n})" for v, n in sorted(Counter(values).items()))
+
+
+def provenance(recs: Sequence[RunRecord]) -> list[str]:
+    lines = ["## Provenance", ""]
+    status = Counter(r.status for r in recs)
+    lines.append(f"- records: {len(recs)} ({', '.join(f'{n} {s}' for s, n in sorted(status.items()))})")
+    lines.append("- profiles: " + _counts(r.profile for r in recs))
+    lines.append("- suite versions: " + _counts(r.version for r in recs))
+    started = sorted(r.started_at for r in recs if r.started_at)
+    if started:
+        lines.append(f"- runs started between {started[0]} and {started[-1]}")
+    lines.append(f"- wall time of all runs: {_hours(sum(r.wall_time_s for r in recs))}")
+    lines += ["", "Commits (records per commit; `-dirty`: uncommitted changes to tracked files):", ""]
+    lines += [f"- `{c}`: {n}" for c, n in sorted(Counter(r.git_commit for r in recs).items())]
+    versions: dict[str, list[str]] = defaultdict(list)
+    for r in recs:
+        for name, version in r.packages.items():
+            versions[name].append(version)
+    lines += ["", "Package versions (records per version):", "", "| package | versions |", "|---|---|"]
+    lines += [f"| {name} | {_counts(v)} |" for name, v in sorted(versions.items())]
+    runs: dict[tuple, list[RunRecord]] = defaultdict(list)
+    for r in recs:
+        runs[(r.env, r.method, r.task, r.profile)].append(r)
+    lines += ["", "Runs per env, method, task and profile:", "",
+              "| env | method | task | profile | seeds | ok records | failed records | wall time |", "|---" * 8 + "|"]
+    for (env, method, task, profile), rs in sorted(runs.items()):
+        ok = sum(r.status == "ok" for r in rs)
+        lines.append(f"| {env} | {method} | {task} | {profile} | {_seed_text([r.seed for r in rs])} | {ok} | "
+                     f"{len(rs) - ok} | {_hours(sum(r.wall_time_s for r in rs))} |")
+    return lines
+
+
+def failures(recs: Sequence[RunRecord]) -> list[str]:
+    """The runs whose last record failed (a failure later re-run ``ok`` is not listed)."""
+    last = {r.run_id: r for r in recs}
+    failed = sorted((r for r in last.values() if r.status != "ok"), key=lambda r: r.run_id)
+    if not failed:
+        return []
+    lines = ["## Failed runs", "", "| run | error |", "|---|---|"]
+    for r in failed:
+        error = (r.error or "").splitlines()[0] if r.error else ""
+        lines.append(f"| `{r.run_id}` | {_cell(error[:160])} |")
+    return lines + [""]
+
+
+def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord]) -> str:
+    """The report's Markdown; writes the figures into ``out_dir`` on the way."""
+    out_dir = Path(out_dir)
+    lines = ["# ModeBench report", "", f"Records: `{records.records_path(results_dir)}`. Tables: "
+             "`bench leaderboard`'s rows (columns documented in `leaderboards/README.md`).", ""]
+    for task in leaderboard.BOARDS:
+        table = leaderboard.table(task, results_dir)
+        if len(table):
+            lines += [f"## {TITLES[task]}", "", *markdown_table(table, COLUMNS[task]), ""]
+    figures = plots.all_figures(recs, out_dir)
+    if any(figures.values()):
+        lines += ["## Figures", ""]
+    for kind, paths in figures.items():
+        if paths:
+            lines += [FIGURES[kind], ""]
+            lines += [f"![{p.stem}]({p.relative_to(out_dir).as_posix()})" for p in paths]
+            lines.append("")
+    lines += failures(recs)
+    lines += provenance(recs)
+    return "\n".join(lines) + "\n"
+
+
+def write(results_dir: str | Path, out_dir: str | Path = REPORT_DIR) -> Path:
+    """Write ``<out_dir>/report.md`` and its figures (atomically, the Markdown last)."""
+    recs = records.load(results_dir)
+    if not recs:
+        raise ValueError(f"no records in {records.records_path(results_dir)}; nothing to report")
+    out = Path(out_dir) / REPORT_FILE
+    out.parent.mkdir(parents=True, exist_ok=True)
+    text = render(results_dir, out_dir, recs)
+    tmp = out.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(out)
+    return out

@@ -1,0 +1,89 @@
+"""``bench report`` and ``bench show --dot/--png`` on small record fixtures; the leaderboard's
+columns are all documented."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+from test_plots import FSM, fixture_records, record
+
+from bench import leaderboard, records, report
+from bench.cli import main
+from methods.swmpo.render import to_dot
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("report") / "results"
+    for r in fixture_records():
+        records.append(r, folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def written(results) -> tuple[Path, Path]:
+    """The report written twice, into two folders."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(shutil, "which", lambda name: None)  # the same FSM renderer on every machine
+        return report.write(results, results.parent / "a"), report.write(results, results.parent / "b")
+
+
+def test_report_is_written_with_its_figures_and_is_deterministic(written):
+    first, second = written
+    text = first.read_text()
+    assert first.name == "report.md" and text == second.read_text()
+    for heading in ("# ModeBench report", "## Mode identification", "## Control", "## Figures", "## Failed runs",
+                    "## Provenance"):
+        assert f"\n{heading}\n" in f"\n{text}", heading
+    links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
+    assert len(links) == 7 and all((first.parent / link).stat().st_size > 5_000 for link in links)
+    assert "| pointmass | hmm | quick | decode=filter | 1 |" in text  # a configuration has its own row
+    assert "`random-pointmass-s7-defaul` | ValueError: boom |" in text
+    assert "- `abc123`: 33" in text and "| numpy | 2.4.6 (33) |" in text
+    assert "| pointmass | oracle | modes | quick | 0-2 | 3 | 0 | 33.0 s |" in text
+
+
+def test_report_rows_are_the_leaderboards(results, written):
+    text = written[0].read_text()
+    for task in leaderboard.BOARDS:
+        table = leaderboard.table(task, results)
+        for _, row in table.iterrows():
+            assert f"| {row['env']} | {row['method']} | {row['profile']} | {row['settings']} |" in text
+
+
+def test_cli_report_and_its_errors(results, tmp_path, capsys):
+    assert main(["report", "--results", str(results), "--out", str(tmp_path / "out")]) == 0
+    assert (tmp_path / "out" / "report.md").exists()
+    assert capsys.readouterr().out.strip() == f"wrote {tmp_path / 'out' / 'report.md'}"
+    assert main(["report", "--results", str(tmp_path / "empty"), "--out", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no records" in err[0]
+    assert not (tmp_path / "none").exists()
+
+
+def test_show_prints_the_fsm_as_dot_and_renders_it(results, tmp_path, capsys):
+    run_id = "swmpo-pointmass-s0-defaul"
+    assert main(["show", run_id, "--results", str(results), "--dot"]) == 0
+    assert capsys.readouterr().out == to_dot(FSM) + "\n"
+    png = tmp_path / "fsm.png"
+    assert main(["show", run_id, "--results", str(results), "--png", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG" and capsys.readouterr().out.strip() == f"wrote {png}"
+    assert main(["show", "oracle-pointmass-s0", "--results", str(results), "--dot"]) == 2
+    assert "has no FSM" in capsys.readouterr().err
+
+
+def test_every_leaderboard_column_is_documented(tmp_path):
+    folder = tmp_path / "results"
+    world_model = {f"model_error_h{h}": 0.1 for h in (1, 10, 30)}
+    for r in fixture_records() + [record("mbrl", "pointmass", 0, task="control", metrics={
+            "final_eval_return": 1.0, "auc_eval_return": 1.0, "learn_time_s": 1.0, **world_model})]:
+        records.append(r, folder)
+    documented = set(re.findall(r"`([a-z0-9_]+)`", (ROOT / "leaderboards" / "README.md").read_text()))
+    for task in leaderboard.BOARDS:
+        columns = set(leaderboard.table(task, folder).columns)
+        assert columns and columns <= documented, sorted(columns - documented)
