@@ -67,7 +67,8 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
     for key in board.metrics:
         if key in frame:
             out[f"{key}_mean"] = grouped[key].mean()
-            out[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0)
+            # one seed: std 0; a metric the group's runs never report: no std either
+            out[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0).where(grouped[key].count() > 0)
     for key in board.interval_metrics:
         ci = grouped[key].apply(lambda v: stats.stratified_bootstrap_ci(v.to_numpy(), reps=1000))
         out[f"{key}_iqm"] = ci.map(lambda t: t[0])
