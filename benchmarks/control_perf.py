@@ -79,12 +79,12 @@ def protocol_data(seed: int) -> tuple[dict, ModeDataset]:
 
 def time_learning(method_id: str, steps: int, overrides: dict, seed: int) -> dict:
     from bench.control import StepCounter
-    from bench.hparams import method_class, resolve, signature_defaults
+    from bench.hparams import method_class, run_params, signature_defaults
     from bench.rollout import make_env
 
     cls = method_class(method_id)
     known = signature_defaults(cls)
-    params = resolve(method_id, ENV_ID, {k: v for k, v in overrides.items() if k in known}, task="control")
+    params = run_params(method_id, ENV_ID, {k: v for k, v in overrides.items() if k in known}, task="control")
     method = cls(**params, seed=seed)
     p, dataset = protocol_data(seed)
     tally = {"steps": 0, "budget": steps, "episode_steps": [], "episode_returns": []}
