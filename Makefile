@@ -7,14 +7,14 @@ STAMP := $(VENV)/.modebench-installed
 SSM_STAMP := $(VENV)/.ssm-installed
 RESULTS ?= results/demo
 
-.PHONY: install ssm demo test lint perf clean
+.PHONY: install ssm demo test coverage mutate lint perf clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install --quiet -e '.[dev,ssm]'
+	$(BIN)/pip install --quiet -e '.[dev,ssm,ray]'
 	touch $@
 
 # ssm 0.0.1 builds only against an already-installed cython/numpy/autograd.
@@ -33,6 +33,23 @@ demo: install
 test: install
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
+# The same run with a line-coverage summary. Not part of `make test`: tracing slows Python-bound
+# code by about half (env rollouts 6.4 s -> 9.7 s), enough to push the slowest smoke runs (rslds)
+# towards their fit time limit; torch-bound tests (SWMPO) cost the same either way.
+coverage: install
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --cov=bench --cov=envs --cov=methods \
+		--cov-report=term-missing:skip-covered
+
+# Mutation testing (mutmut, configured in pyproject.toml's [tool.mutmut]) of bench/metrics.py,
+# stats.py, records.py and leaderboard.py against their fast unit and property tests; not part of
+# `make test` (about 5-10 minutes on 2 cores). Starts afresh each time; prints killed/survived per
+# module. `$(BIN)/mutmut show NAME` shows a survivor's change.
+mutate: install
+	rm -rf mutants
+	$(BIN)/mutmut run --max-children 2 > $(VENV)/mutmut-run.log 2>&1 || { tail -c 3000 $(VENV)/mutmut-run.log; exit 1; }
+	@$(BIN)/mutmut results --all true | sed -E 's/^ *bench\.([a-z_]+)\..*: (.*)$$/\1 \2/' | sort | uniq -c
+	@$(BIN)/mutmut results
+
 lint: install
 	$(BIN)/ruff check bench envs methods tests benchmarks
 
@@ -40,4 +57,4 @@ perf: install
 	$(BIN)/python benchmarks/env_throughput.py
 
 clean:
-	rm -rf $(VENV) results .pytest_cache
+	rm -rf $(VENV) results .pytest_cache mutants .hypothesis .coverage

@@ -92,8 +92,13 @@ def load(results_dir: str | Path) -> list[RunRecord]:
             continue
         try:
             data = json.loads(raw)
+        except json.JSONDecodeError:
+            continue
+        if not isinstance(data, dict):  # valid JSON but not a record (a number, a list, a string)
+            continue
+        try:
             out.append(RunRecord.from_dict(data))
-        except (json.JSONDecodeError, TypeError):
+        except TypeError:  # an object without a record's fields
             continue
     return out
 

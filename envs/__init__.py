@@ -74,8 +74,10 @@ register(
         active_variant=("active-100", {"layout_seed": 100, "surfaces": ("asphalt", "gravel", "ice")}),
         behaviour_policy="envs.lidar_racing:behaviour_policy",
         profiles={
+            # rslds's smoke fit takes ~190 s alone here and ran past 300 s beside the rest of the
+            # suite on 2 cores; the limit guards against hangs, not against a loaded machine.
             "smoke": Budget(offline_episodes=2, active_episodes=2, test_episodes=3, episode_steps=100,
-                            n_seeds=2, fit_time_limit_s=300,
+                            n_seeds=2, fit_time_limit_s=600,
                             rl_steps=300, eval_every=100, eval_episodes=2),
             "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=200,
                             n_seeds=5, fit_time_limit_s=900,
@@ -128,7 +130,7 @@ register(
         behaviour_policy="envs.bipedal_hardcore:behaviour_policy",
         profiles={
             "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=300,
+                            fit_time_limit_s=600,  # as lidar-racing's: rslds under a loaded suite
                             rl_steps=300, eval_every=100, eval_episodes=2),
             # Walkers fall, so episodes are short (~125 steps): 60 per variant give ~22k transitions.
             "quick": Budget(offline_episodes=60, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,

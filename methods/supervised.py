@@ -46,7 +46,7 @@ class SupervisedModes(ModeMethod):
         else:
             name = self.classifier
         self.chosen_ = name
-        self.model_ = clone(candidates[name]).fit(x, y)
+        self.model_ = clone(candidates[name]).fit(x, y)  # "best" never picks a QDA that could not fit
         return self
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
@@ -65,5 +65,9 @@ def _leave_one_variant_out(clf: Any, x: np.ndarray, y: np.ndarray, groups: np.nd
         test = groups == g
         if len(np.unique(y[~test])) < 2:
             continue
-        scores.append(float(np.mean(clone(clf).fit(x[~test], y[~test]).predict(x[test]) == y[test])))
+        try:
+            fitted = clone(clf).fit(x[~test], y[~test])
+        except np.linalg.LinAlgError:  # QDA: a class with fewer transitions than features
+            return 0.0
+        scores.append(float(np.mean(fitted.predict(x[test]) == y[test])))
     return float(np.mean(scores)) if scores else 0.0

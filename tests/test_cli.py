@@ -2,18 +2,23 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from bench.hparams import run_params
+from bench.metrics import METRIC_KEYS
+from envs import ENVS
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def bench(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "bench.cli", *args], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600)
+def bench(*args: str, cwd: Path = ROOT, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "bench.cli", *args], cwd=cwd, capture_output=True, text=True,
+                          timeout=600, env=None if env is None else {**os.environ, **env})
 
 
 def test_list_json():
@@ -36,17 +41,35 @@ def test_list_json():
     (["run", "--method", "hmm", "--env", "pointmass", "--profile", "huge"], "unknown profile"),
     (["run", "--method", "hmm", "--env", "pointmass", "--workers", "0"], "--workers"),
     (["collect", "--env", "nope"], "unknown env"),
+    (["collect", "--env", "pointmass", "--profile", "huge"], "unknown profile"),
+    (["collect", "--env", "toy-switching", "--seed", "-1"], "non-negative"),
     (["show", "no-such-run"], "no run"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
-    results = tmp_path / "results"
+    """Every command runs in an empty folder with its own data folder (and results folder where
+    it takes one), so anything written, wherever the default paths point, would show."""
+    work, data, results = tmp_path / "work", tmp_path / "data", tmp_path / "results"
+    work.mkdir()
     cmd = [*args, "--results", str(results)] if args[0] in ("run", "show") else args
-    proc = bench(*cmd)
+    proc = bench(*cmd, cwd=work, env={"MODEBENCH_DATA": str(data), "MINARI_DATASETS_PATH": str(data)})
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr, proc.stderr
-    assert not results.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and not any(work.iterdir())
+
+
+def test_collect_writes_to_the_data_folder_it_is_given(tmp_path):
+    """The counterpart of the check above: the same command with good input does write there."""
+    data = tmp_path / "data"
+    proc = bench("collect", "--env", "toy-switching", "--profile", "smoke", cwd=tmp_path,
+                 env={"MODEBENCH_DATA": str(data)})
+    assert proc.returncode == 0, proc.stderr
+    spec = ENVS.spec("toy-switching")
+    ids = sorted(p.name for p in (data / "modebench").iterdir() if p.is_dir())
+    assert len(ids) == len(spec.offline_variants) + 2  # offline variants, active budget, test episodes
+    assert all(ident.startswith("toy-switching-") and "-n" in ident for ident in ids)
+    assert "offline (pooled)" in proc.stdout
 
 
 def test_run_leaderboard_show_end_to_end(tmp_path):
@@ -55,17 +78,27 @@ def test_run_leaderboard_show_end_to_end(tmp_path):
                  "--seed", "0", "--results", str(results), "--workers", "1")
     assert proc.returncode == 0, proc.stderr
     lines = [json.loads(line) for line in (results / "records.jsonl").read_text().splitlines()]
-    assert {r["method"] for r in lines} == {"oracle", "random"}
-    for key in ("run_id", "method", "env", "seed", "profile", "status", "error", "metrics", "params",
-                "wall_time_s", "started_at", "version", "git_commit"):
-        assert key in lines[0]
+    assert sorted(r["method"] for r in lines) == ["oracle", "random"]
+    budget = ENVS.spec("pointmass").budget("smoke")
+    for r in lines:  # what was asked for, and what the smoke profile's budget says
+        assert (r["env"], r["profile"], r["seed"], r["status"], r["task"]) == ("pointmass", "smoke", 0, "ok", "modes")
+        assert r["params"] == json.loads(json.dumps(run_params(r["method"], "pointmass")))
+        assert (r["protocol"]["offline_episodes"], r["protocol"]["test_episodes"], r["protocol"]["episode_steps"]) \
+            == (budget.offline_episodes, budget.test_episodes, budget.episode_steps)
+        assert r["wall_time_s"] >= r["metrics"]["fit_time_s"] + r["metrics"]["predict_time_s"]
     oracle = next(r for r in lines if r["method"] == "oracle")
-    assert oracle["metrics"]["levenshtein_accuracy"] == 1.0
+    random = next(r for r in lines if r["method"] == "random")
+    assert all(oracle["metrics"][k] == 1.0 for k in METRIC_KEYS)
+    assert random["metrics"]["levenshtein_accuracy"] < 0.9
     proc = bench("leaderboard", "--results", str(results), "--out", str(out))
     assert proc.returncode == 0, proc.stderr
-    rows = list(csv.DictReader((out / "mode_id.csv").open()))
-    assert {r["method"] for r in rows} == {"oracle", "random"}
-    assert {"env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean",
-            "levenshtein_accuracy_std"} <= set(rows[0])
-    show = bench("show", oracle["run_id"], "--results", str(results))
-    assert show.returncode == 0 and oracle["run_id"] in show.stdout
+    rows = {r["method"]: r for r in csv.DictReader((out / "mode_id.csv").open())}
+    assert set(rows) == {"oracle", "random"} and not (out / "rl.csv").exists()
+    for method, record in (("oracle", oracle), ("random", random)):
+        assert rows[method]["n_seeds"] == "1" and rows[method]["levenshtein_accuracy_std"] == "0.0000"
+        assert float(rows[method]["levenshtein_accuracy_mean"]) == pytest.approx(
+            record["metrics"]["levenshtein_accuracy"], abs=5e-5)
+    show = bench("show", oracle["run_id"][:20], "--results", str(results))
+    assert show.returncode == 0, show.stderr
+    shown = json.loads(show.stdout[: show.stdout.rindex("}") + 1])
+    assert shown["run_id"] == oracle["run_id"] and shown["metrics"] == oracle["metrics"]

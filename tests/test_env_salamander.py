@@ -95,12 +95,18 @@ def test_gaits_have_mode_dependent_speeds():
     assert speed[SWIM, "water"] > 0.15 and speed[SWIM, "water"] > speed[SWIM, "land"] + 0.1, speed
 
 
-def test_reward_fn_matches_step_on_behaviour_data():
+def test_reward_fn_matches_step_and_episodes_end_only_at_the_time_limit():
+    """The card: reward = the centre-of-mass x velocity (tests/test_envs.py checks it against
+    MuJoCo's body velocities); the task never terminates, so every behaviour episode runs to its
+    time limit and is truncated there."""
     env = _env()
     for ep in _active():
         obs, act, nxt = ep.transitions()
         np.testing.assert_allclose(env.reward_fn(obs, act, nxt), ep.rewards, rtol=1e-6, atol=1e-6)
-        assert not env.termination_fn(obs, act, nxt).any() and not ep.terminations.any()
+        assert len(ep) == STEPS and ep.truncations[-1] and not ep.terminations.any()
+        assert not ep.truncations[:-1].any()
+    wild = np.random.default_rng(0).normal(0, 50, (3, 64, 35))
+    assert not env.termination_fn(wild[0], wild[1][:, :12], wild[2]).any()
 
 
 def test_behaviour_policy_mode_shares():

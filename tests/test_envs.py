@@ -67,14 +67,150 @@ def test_mode_in_info_every_step_and_deterministic(spec):
     assert modes == again and np.array_equal(obs, obs_again)
 
 
+# -- each env's task as its card (module docstring) defines it -----------------------------------
+# A check drives the unwrapped env (towards termination where the task can terminate) and returns
+# per step (obs, action, next_obs, step reward, step terminated, reward by the card, termination by
+# the card), the card's values computed from the env's privileged state, not from reward_fn.
+Step = tuple[np.ndarray, np.ndarray, np.ndarray, float, bool, float, bool]
+
+
+def _toy_switching(env) -> tuple[list[Step], bool]:
+    """Reward ``-|x'|_2``; never terminates, even pushed against the state limit."""
+    steps = []
+    for seed, push in ((0, 1.0), (1, -1.0)):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(150):
+            act = np.array([push], np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            steps.append((obs, act, nxt, r, term, -float(np.hypot(*env._x)), False))
+            obs = nxt
+    return steps, False
+
+
+def _pointmass(env) -> tuple[list[Step], bool]:
+    """Reward ``-0.1 |goal - p'|`` and +10 on arrival within 0.3, which terminates: a PD
+    controller drives the mass to the goal."""
+    steps, radius = [], 0.3  # the card's numbers, not the module's constants
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(400):
+            p, v = np.array(env._state[:2]), np.array(env._state[2:])
+            act = np.clip(2.0 * (np.array(env._goal) - p) - v, -1, 1).astype(np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            dist = float(np.hypot(env._goal[0] - env._state[0], env._goal[1] - env._state[1]))
+            steps.append((obs, act, nxt, r, term, -0.1 * dist + 10.0 * (dist < radius), dist < radius))
+            obs = nxt
+            if term:
+                break
+        assert term, f"seed {seed}: the controller should reach the goal"
+    return steps, True
+
+
+def _lidar_racing(env) -> tuple[list[Step], bool]:
+    """Reward = centreline progress during the step; a LiDAR range below 1.05 m terminates:
+    full throttle at full lock drives into a wall."""
+    steps, hit, width = [], 1.05, 8.0  # the card's numbers, not the module's constants
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(400):
+            s0 = env.s
+            act = np.array([1.0, 1.0 if seed % 2 else -1.0], np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            length = env.track.length
+            progress = (env.s - s0 + length / 2) % length - length / 2
+            wall = width / 2 - abs(env.lateral)  # distance to the near wall, from the true pose
+            rays = nxt[: env.n_rays]
+            assert rays.min() >= wall - 0.02  # the LiDAR never sees a wall nearer than it is
+            steps.append((obs, act, nxt, r, term, progress, bool(rays.min() < hit)))
+            obs = nxt
+            if term:
+                break
+        assert term and wall < hit, f"seed {seed}: the car should hit the wall"
+    return steps, True
+
+
+def _salamander(env) -> tuple[list[Step], bool]:
+    """Reward = the centre of mass's x velocity after the step (here the mass-weighted mean of the
+    bodies' velocities, from MuJoCo directly); never terminates. Walking on land, swimming in water."""
+    import mujoco
+
+    from envs.salamander import SWIM, WALK, gait_action, heading_turn
+
+    m, d = env.model, env.data
+    bodies = [b for b in range(m.nbody) if m.body_rootid[b] == env._trunk[0]]
+    mass = sum(m.body_mass[b] for b in bodies)
+    velocity = np.zeros(6)
+    steps = []
+    a, b = env.pools[0]
+    for gait, x in ((WALK, -2.5), (SWIM, (a + b) / 2 - 0.7)):
+        obs, _ = env.reset(seed=0, options={"x": x})
+        for t in range(60):
+            act = gait_action(gait, t * env.dt, heading_turn(env)).astype(np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            vx = 0.0
+            for body in bodies:
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
+                vx += m.body_mass[body] * velocity[3]
+            steps.append((obs, act, nxt, r, term, vx / mass, False))
+            obs = nxt
+    assert max(s[5] for s in steps) > 0.1  # the robot does move forward
+    return steps, False
+
+
+def _bipedal_hardcore(env) -> tuple[list[Step], bool]:
+    """gymnasium's reward ``130/30 dx - 5 (|angle'| - |angle|) - 0.028 sum|a|`` or -100 on a fall;
+    a fall or the finish terminates: random actions, some beyond the action bounds (gymnasium clips
+    |a| at 1 in the torque cost), make the walker fall."""
+    from gymnasium.envs.box2d import bipedal_walker as bw
+
+    finish = (bw.TERRAIN_LENGTH - bw.TERRAIN_GRASS) * bw.TERRAIN_STEP
+    steps, falls = [], 0
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        for _ in range(300):
+            x0, angle0 = env.hull.position[0], env.hull.angle
+            act = rng.uniform(-1.3, 1.3, 4).astype(np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            x1, angle1 = env.hull.position[0], env.hull.angle
+            fell = bool(env.game_over or x1 < 0)
+            expected = -100.0 if fell else \
+                130 / 30 * (x1 - x0) - 5 * (abs(angle1) - abs(angle0)) - 0.028 * np.clip(np.abs(act), 0, 1).sum()
+            steps.append((obs, act, nxt, r, term, expected, fell or x1 > finish))
+            obs = nxt
+            falls += fell
+            if term:
+                break
+    assert falls >= 2
+    return steps, True
+
+
+CARD_TASKS = {"toy-switching": _toy_switching, "pointmass": _pointmass, "lidar-racing": _lidar_racing,
+              "salamander": _salamander, "bipedal-hardcore": _bipedal_hardcore}
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=ids)
-def test_batched_reward_and_termination_agree_with_step(spec):
-    episodes = _active(spec.id)
+def test_reward_and_termination_are_the_cards_task(spec):
+    """Step's reward and termination, and the batched reward_fn/termination_fn the model-based
+    methods plan with, equal the task the env's card defines, on states where the task
+    terminates where it can."""
+    assert spec.id in CARD_TASKS, f"{spec.id}: add a check of its card's task here"
     env = make_env(spec.id, spec.active_variant[0]).unwrapped
-    for ep in episodes:
-        obs, act, nxt = ep.transitions()
-        np.testing.assert_allclose(env.reward_fn(obs, act, nxt), ep.rewards, rtol=1e-4, atol=1e-4)
-        np.testing.assert_array_equal(env.termination_fn(obs, act, nxt), ep.terminations)
+    steps, terminates = CARD_TASKS[spec.id](env)
+    obs, act, nxt = (np.array([s[i] for s in steps]) for i in range(3))
+    reward, term, card_reward, card_term = (np.array([s[i] for s in steps]) for i in range(3, 7))
+    np.testing.assert_allclose(reward, card_reward, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(term, card_term)
+    np.testing.assert_allclose(env.reward_fn(obs, act, nxt), card_reward, rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(env.termination_fn(obs, act, nxt), card_term)
+    if terminates:
+        assert card_term.sum() >= 2 and not card_term[:-1].all()
+    else:
+        assert not card_term.any()
+        rng = np.random.default_rng(0)  # and on arbitrary states far outside the data
+        wild = [50.0 * rng.standard_normal((64, *space.shape)) for space in (env.observation_space,
+                                                                             env.action_space, env.observation_space)]
+        assert not env.termination_fn(*wild).any()
     env.close()
 
 

@@ -10,16 +10,23 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from bench import records
+from bench import records, suite
 from bench.harness import make_specs, run_one
+from bench.hparams import HParamError, run_params
 from bench.metrics import METRIC_KEYS
+from bench.specs import MethodSpec
 from envs import ENVS
 from methods import METHODS
+from methods.base import ModeMethod
 
 ROOT = Path(__file__).resolve().parent.parent
 MODE_METHODS = [m.id for m in METHODS if "modes" in m.capabilities]
+
+
+NON_TERMINATING = ("toy-switching", "salamander")  # their cards: episodes end only at the time limit
 
 
 @pytest.mark.parametrize("method", MODE_METHODS)
@@ -29,12 +36,20 @@ def test_smoke_matrix(env, method):
     record = run_one(spec)
     assert record.status == "ok", record.error
     assert set(METRIC_KEYS) <= set(record.metrics)
-    assert all(0.0 <= record.metrics[k] <= 1.0 for k in ("levenshtein_accuracy", "accuracy"))
-    assert record.params == spec.params and record.protocol == spec.protocol
-    json.loads(record.to_json())  # the record serialises
-    assert record.metrics["fit_time_s"] >= 0 and record.info["max_rss_mb"] > 0
+    # The run used the smoke profile's budget: every episode is the budget's length where the env
+    # never terminates, and none is longer elsewhere.
+    env_spec, budget = ENVS.spec(env), ENVS.spec(env).budget("smoke")
+    n_train = budget.offline_episodes * len(env_spec.offline_variants) + budget.active_episodes
+    train, test = record.info["train_transitions"], record.info["test_transitions"]
+    if env in NON_TERMINATING:
+        assert (train, test) == (n_train * budget.episode_steps, budget.test_episodes * budget.episode_steps)
+    assert 0 < train <= n_train * budget.episode_steps and 0 < test <= budget.test_episodes * budget.episode_steps
+    assert json.loads(record.to_json())["params"] == json.loads(json.dumps(run_params(method, env)))
+    # Times are parts of the wall time; memory is a Python process's (MiB, not KiB or bytes).
+    assert record.metrics["fit_time_s"] + record.metrics["predict_time_s"] <= record.wall_time_s
+    assert 50 < record.info["max_rss_mb"] < 24 * 1024
     if method == "oracle":
-        assert record.metrics["levenshtein_accuracy"] == 1.0
+        assert all(record.metrics[k] == 1.0 for k in METRIC_KEYS), record.metrics
 
 
 def test_same_seed_gives_same_metrics():
@@ -44,18 +59,79 @@ def test_same_seed_gives_same_metrics():
     assert {k: first.metrics[k] for k in METRIC_KEYS} == {k: second.metrics[k] for k in METRIC_KEYS}
 
 
-def test_hmm_beats_random_on_pointmass():
-    scores = {}
-    for method in ("hmm", "random"):
-        recs = [run_one(s) for s in make_specs([method], ["pointmass"], [0, 1], "smoke")]
-        scores[method] = sum(r.metrics["levenshtein_accuracy"] for r in recs) / len(recs)
-    assert scores["hmm"] > scores["random"] + 0.1, scores
+def test_hmm_beats_random_on_pointmass_on_every_seed():
+    """Measured on the smoke profile, seeds 0-3: hmm 0.993-1.000 levenshtein accuracy, random
+    0.37-0.53; margins 0.47-0.63. A harness that scored the wrong labels, mixed up episodes or
+    handed hmm other data would lose the margin."""
+    seeds = [0, 1, 2, 3]
+    scores = {m: [run_one(s).metrics["levenshtein_accuracy"] for s in make_specs([m], ["pointmass"], seeds, "smoke")]
+              for m in ("hmm", "random")}
+    assert min(scores["hmm"]) >= 0.95 and max(scores["random"]) <= 0.7, scores
+    assert min(h - r for h, r in zip(scores["hmm"], scores["random"])) > 0.3, scores
 
 
-def test_a_failing_run_is_recorded_not_raised():
-    spec = make_specs(["random"], ["toy-switching"], [0], "smoke", {"stickiness": 1.5})[0]
+class SleepyModes(ModeMethod):
+    """A test method that takes known times and records what the harness handed it."""
+
+    seen: dict = {}
+
+    def __init__(self, fit_seconds: float = 0.4, predict_seconds: float = 0.05, n_modes: int | None = None,
+                 seed: int = 0):
+        self.fit_seconds = fit_seconds
+        self.predict_seconds = predict_seconds
+        self.n_modes = n_modes
+        self.seed = seed
+
+    def fit(self, dataset):
+        SleepyModes.seen.update(offline=len(dataset.offline), active=len(dataset.active),
+                                labelled=[ep.modes is not None for ep in dataset.episodes], test=[])
+        time.sleep(self.fit_seconds)
+        return self
+
+    def predict_modes(self, episode):
+        SleepyModes.seen["test"].append(episode.modes is not None)
+        time.sleep(self.predict_seconds)
+        return np.zeros(len(episode), dtype=np.int64)
+
+
+def _rss_mib(field: str) -> float:
+    line = next(x for x in Path("/proc/self/status").read_text().splitlines() if x.startswith(field))
+    return int(line.split()[1]) / 1024
+
+
+def test_times_memory_and_data_are_what_the_run_took(monkeypatch):
+    monkeypatch.setitem(suite.methods()._specs, "sleepy", MethodSpec("sleepy", f"{__name__}:SleepyModes"))
+    spec = make_specs(["sleepy"], ["toy-switching"], [0], "smoke")[0]
+    run_one(spec)  # collects the datasets, so the timed run below reads them from the cache
+    budget = ENVS.spec("toy-switching").budget("smoke")
+    rss_before = _rss_mib("VmRSS")
+    t0 = time.perf_counter()
     record = run_one(spec)
-    assert record.status == "failed" and "stickiness" in record.error
+    elapsed = time.perf_counter() - t0
+    assert record.status == "ok", record.error
+    fit, predict = record.metrics["fit_time_s"], record.metrics["predict_time_s"]
+    assert 0.4 <= fit < 0.4 + 0.3 and 0.05 * budget.test_episodes <= predict < 0.05 * budget.test_episodes + 0.3
+    assert fit + predict <= record.wall_time_s <= elapsed and record.wall_time_s < fit + predict + 2.0
+    assert rss_before - 1 <= record.info["max_rss_mb"] <= _rss_mib("VmHWM") + 1
+    # It was fitted on the protocol's budget without labels and shown the test episodes without them.
+    assert SleepyModes.seen["offline"] == budget.offline_episodes * len(ENVS.spec("toy-switching").offline_variants)
+    assert SleepyModes.seen["active"] == budget.active_episodes and not any(SleepyModes.seen["labelled"])
+    assert SleepyModes.seen["test"] == [False] * budget.test_episodes
+
+
+class BrokenModes(SleepyModes):
+    def fit(self, dataset):
+        raise RuntimeError("the fit broke")
+
+
+def test_a_failing_run_is_recorded_not_raised(monkeypatch):
+    monkeypatch.setitem(suite.methods()._specs, "broken", MethodSpec("broken", f"{__name__}:BrokenModes"))
+    record = run_one(make_specs(["broken"], ["toy-switching"], [0], "smoke")[0])
+    assert record.status == "failed" and record.error == "RuntimeError: the fit broke" and record.metrics == {}
+    json.loads(record.to_json())
+    # A hyperparameter out of its range is rejected when the matrix is built, before anything runs.
+    with pytest.raises(HParamError, match="stickiness"):
+        make_specs(["random"], ["toy-switching"], [0], "smoke", {"stickiness": 1.5})
 
 
 def test_time_limit_fails_the_run_with_a_reason():

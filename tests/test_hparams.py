@@ -1,15 +1,75 @@
 from __future__ import annotations
 
+import inspect
+
 import pytest
+import yaml
 
-from bench.hparams import HParamError, parse_overrides, resolve, split_overrides
+from bench import suite
+from bench.hparams import HParamError, method_class, parse_overrides, resolve, signature_defaults, split_overrides
+from bench.specs import MethodSpec
+
+LAYERS = """
+default:
+  n_iter: 11        # beats the code default (100)
+  tol: 0.5          # beaten by the env entry
+  n_restarts: 7     # beaten by the env entry and by --set
+pointmass:
+  tol: 0.25
+  n_restarts: 8
+toy-switching:
+  covariance_type: diag
+"""
 
 
-def test_yaml_then_overrides_resolve_in_order():
-    params = resolve("hmm", "pointmass")
-    assert params["n_iter"] == 100 and params["n_restarts"] == 3 and "seed" not in params
+@pytest.fixture
+def layered(tmp_path, monkeypatch):
+    """A method ``layered`` (HMMModes' code) whose hyperparameter YAML is a temporary file."""
+    path = tmp_path / "layered.yaml"
+    path.write_text(LAYERS)
+    spec = MethodSpec("layered", "methods.hmm:HMMModes", hparams_file=str(path))
+    monkeypatch.setitem(suite.methods()._specs, "layered", spec)
+    return path
+
+
+def test_layers_resolve_code_default_then_yaml_default_then_env_entry_then_set(layered):
+    params = resolve("layered", "pointmass", {"n_restarts": 9})
+    assert params["covariance_type"] == "full"  # code default: no layer names it for pointmass
+    assert params["n_iter"] == 11  # YAML default over the code's 100
+    assert params["tol"] == 0.25  # YAML env entry over YAML default
+    assert params["n_restarts"] == 9  # --set over everything
+    assert "seed" not in params
+    # Without --set the env entry shows; another env sees only the default layer and its own entry.
+    assert resolve("layered", "pointmass")["n_restarts"] == 8
+    other = resolve("layered", "salamander")
+    assert (other["tol"], other["n_restarts"], other["covariance_type"]) == (0.5, 7, "full")
+    assert resolve("layered", "toy-switching")["covariance_type"] == "diag"
+
+
+def test_a_bad_yaml_entry_names_its_layer(layered):
+    layered.write_text(LAYERS + "salamander:\n  n_itr: 3\n")
+    with pytest.raises(HParamError, match=r"unknown hyperparameter 'n_itr' \(layered.yaml salamander\)"):
+        resolve("layered", "salamander")
+    resolve("layered", "pointmass")  # other envs are unaffected
+    layered.write_text("default:\n  n_iter: lots\n")
+    with pytest.raises(HParamError, match="n_iter must be int"):
+        resolve("layered", "pointmass")
+
+
+def test_set_values_are_coerced_to_the_default_type():
     params = resolve("hmm", "pointmass", {"n_iter": 7, "tol": 1})
     assert params["n_iter"] == 7 and params["tol"] == 1.0 and isinstance(params["tol"], float)
+
+
+@pytest.mark.parametrize("spec", [s for s in suite.methods() if s.hparams_file], ids=lambda s: s.id)
+def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
+    defaults = signature_defaults(method_class(spec.id))
+    table = yaml.safe_load(open(spec.hparams_file)) or {}
+    for layer, values in table.items():
+        assert layer == "default" or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
+        for key, value in (values or {}).items():
+            assert key in defaults and defaults[key] is not inspect.Parameter.empty, (spec.id, layer, key)
+            assert value != defaults[key], f"{spec.id} {layer}: {key}={value!r} repeats the code default"
 
 
 @pytest.mark.parametrize("override, message", [
@@ -30,8 +90,15 @@ def test_parse_overrides_uses_yaml_scalars():
         parse_overrides(["novalue"])
 
 
-def test_method_prefixed_override_targets_one_method():
-    per = split_overrides({"hmm.n_iter": 5, "n_modes": 4}, ["hmm", "random"])
-    assert per == {"hmm": {"n_iter": 5, "n_modes": 4}, "random": {"n_modes": 4}}
-    with pytest.raises(HParamError):
+@pytest.mark.parametrize("overrides", [
+    {"hmm.n_iter": 5, "n_iter": 9, "n_modes": 4},
+    {"n_iter": 9, "hmm.n_iter": 5, "n_modes": 4},
+], ids=["specific-first", "bare-first"])
+def test_method_specific_override_beats_bare_whatever_the_order(overrides):
+    per = split_overrides(overrides, ["hmm", "random"])
+    assert per == {"hmm": {"n_iter": 5, "n_modes": 4}, "random": {"n_iter": 9, "n_modes": 4}}
+
+
+def test_override_of_a_method_not_in_the_run_is_an_error():
+    with pytest.raises(HParamError, match="'slds' is not in this run"):
         split_overrides({"slds.x": 1}, ["hmm"])

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import csv
+import hashlib
 import json
 
+import numpy as np
+import pytest
+
+from bench import stats
 from bench.hparams import run_params, settings
-from bench.leaderboard import config_hash, table
+from bench.leaderboard import config_hash, table, write
+from bench.metrics import METRIC_KEYS
 from bench.records import RunRecord
 
 
@@ -62,3 +69,108 @@ def test_leaderboard_without_records_writes_nothing_and_exits_2(tmp_path):
     (out / "mode_id.csv").write_text("kept\n")
     assert main(["leaderboard", "--results", str(tmp_path / "typo"), "--out", str(out)]) == 2
     assert (out / "mode_id.csv").read_text() == "kept\n" and not (out / "rl.csv").exists()
+
+
+def _mode_record(method: str, seed: int, acc: float, env: str = "pointmass", profile: str = "quick",
+                 status: str = "ok", params: dict | None = None, settings: str = "default", task: str = "modes",
+                 **metrics) -> str:
+    values = {k: acc for k in METRIC_KEYS} | {"fit_time_s": 10 * acc} | metrics
+    return RunRecord(run_id=f"{method}-{env}-{profile}-{seed}", method=method, env=env, seed=seed, profile=profile,
+                     status=status, error=None if status == "ok" else "boom", metrics=values,
+                     params=params or {"k": 1}, protocol={}, wall_time_s=1.0, started_at="", version="0",
+                     git_commit="x", settings=settings, task=task).to_json()
+
+
+def test_mode_board_statistics_over_seeds(tmp_path):
+    """std is the sample standard deviation (not a variance), the IQM the mean of the middle half,
+    the interval the README's (1,000 stratified resamples, seed 0) around it; failed runs, other
+    profiles and other tasks never enter a row, and a seed run twice keeps its last record."""
+    accs = np.array([0.2, 0.5, 0.6, 0.7, 1.0])
+    lines = [_mode_record("hmm", 0, 0.9)]  # seed 0 first ran with 0.9, then re-ran: the last counts
+    lines += [_mode_record("hmm", s, a) for s, a in enumerate(accs)]
+    lines += [_mode_record("hmm", 5, 0.0, status="failed"),  # a failure that left metrics behind
+              _mode_record("hmm", 6, 0.0, profile="smoke"), _mode_record("hmm", 7, 0.05, profile="smoke"),
+              _mode_record("hmm", 8, 0.0, task="control")]  # a control run that reported the metric
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path).set_index("profile")
+    quick = board.loc["quick"]
+    assert quick["n_seeds"] == 5 and quick["levenshtein_accuracy_mean"] == pytest.approx(accs.mean())
+    assert quick["levenshtein_accuracy_std"] == pytest.approx(np.std(accs, ddof=1))
+    assert quick["fit_time_s_std"] == pytest.approx(10 * np.std(accs, ddof=1))  # not a variance
+    assert quick["levenshtein_accuracy_iqm"] == pytest.approx(np.sort(accs)[1:4].mean())
+    est, low, high = stats.stratified_bootstrap_ci(accs, reps=1000, seed=0)
+    assert (quick["levenshtein_accuracy_iqm"], quick["levenshtein_accuracy_ci_low"],
+            quick["levenshtein_accuracy_ci_high"]) == pytest.approx((est, low, high))
+    assert low < est < high and low >= accs.min() and high <= accs.max()
+    # With more seeds the resampled IQMs are nearly continuous: the interval is exactly the
+    # README's (1,000 resamples, seed 0), not one of more or fewer resamples.
+    many = np.random.default_rng(0).uniform(0.3, 1.0, 12)
+    (tmp_path / "many").mkdir()
+    (tmp_path / "many" / "records.jsonl").write_text("\n".join(_mode_record("hmm", s, a) for s, a in enumerate(many)))
+    (row,) = table("modes", tmp_path / "many").to_dict("records")
+    assert (row["levenshtein_accuracy_ci_low"], row["levenshtein_accuracy_ci_high"]) == \
+        stats.stratified_bootstrap_ci(many, reps=1000, seed=0)[1:]
+    smoke = board.loc["smoke"]  # the profiles stay apart
+    assert smoke["n_seeds"] == 2 and smoke["levenshtein_accuracy_mean"] == pytest.approx(0.025)
+    assert smoke["levenshtein_accuracy_std"] == pytest.approx(np.std([0.0, 0.05], ddof=1))
+
+
+def test_single_seed_rows_and_unknown_settings(tmp_path):
+    (tmp_path / "records.jsonl").write_text(_mode_record("random", 0, 0.3, settings="") + "\n")
+    (row,) = table("modes", tmp_path).to_dict("records")
+    assert row["settings"] == "?" and row["n_seeds"] == 1 and row["levenshtein_accuracy_std"] == 0.0
+    assert row["levenshtein_accuracy_iqm"] == row["levenshtein_accuracy_ci_low"] == \
+        row["levenshtein_accuracy_ci_high"] == pytest.approx(0.3)
+
+
+def test_rows_sorted_by_env_profile_then_best_first_and_ties_by_method(tmp_path):
+    lines = [_mode_record(m, 0, a, env=e, profile=p) for e, p, m, a in (
+        ("toy-switching", "quick", "hmm", 0.5), ("pointmass", "smoke", "zeta", 0.7),
+        ("pointmass", "smoke", "alpha", 0.7), ("pointmass", "quick", "hmm", 0.4),
+        ("pointmass", "quick", "swmpo", 0.9), ("pointmass", "smoke", "hmm", 0.8))]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path)
+    assert list(zip(board["env"], board["profile"], board["method"])) == [
+        ("pointmass", "quick", "swmpo"), ("pointmass", "quick", "hmm"), ("pointmass", "smoke", "hmm"),
+        ("pointmass", "smoke", "alpha"), ("pointmass", "smoke", "zeta"), ("toy-switching", "quick", "hmm")]
+    empty = table("modes", tmp_path / "none")
+    assert empty.empty and list(empty.columns) == list(board.columns)
+
+
+def test_config_hash_ignores_key_order_and_separates_values():
+    assert config_hash({"a": 1, "b": [1, 2]}) == config_hash({"b": [1, 2], "a": 1})
+    assert config_hash({"a": 1}) != config_hash({"a": 2}) and len(config_hash({})) == 8
+    assert config_hash({"b": 1, "a": 2}) == hashlib.sha256(b'{"a": 2, "b": 1}').hexdigest()[:8]  # the README's
+
+
+# Mutants of bench/leaderboard.py that `make mutate` leaves alive, all equivalent:
+# ``groupby(GROUP)`` without ``sort=True`` (pandas' default); the temporary file's suffix
+# (".CSV.TMP": it is renamed away, only its folder matters); ``to_csv(index=None)`` (falsy, as
+# False); ``float_format="%.4F"`` (the same digits as "%.4f" for finite numbers; only inf spells
+# differently, and NaN is written by na_rep).
+def test_write_is_the_table_as_csv_and_leaves_no_temporary_file(tmp_path):
+    (tmp_path / "records.jsonl").write_text("\n".join(_mode_record("hmm", s, a) for s, a in
+                                                      enumerate((0.123456, 0.5))) + "\n")
+    out, frame = write("modes", tmp_path, tmp_path / "a" / "b")
+    assert out == tmp_path / "a" / "b" / "mode_id.csv" and [p.name for p in out.parent.iterdir()] == ["mode_id.csv"]
+    rows = list(csv.DictReader(out.open()))
+    assert [list(r) for r in rows] == [list(frame.columns)]
+    assert rows[0]["levenshtein_accuracy_mean"] == "0.3117"  # four decimals
+    assert rows[0]["method"] == "hmm" and rows[0]["n_seeds"] == "2"
+    out.write_text("stale\n")
+    assert write("modes", tmp_path, out.parent)[0].read_text().startswith("env,method,")  # replaced in place
+
+
+def test_a_metric_a_row_never_reports_has_no_mean_and_no_std(tmp_path):
+    """sac has no world model: its model-error columns stay empty (NaN), not a std of 0, while a
+    single-seed row of a reported metric has std 0."""
+    lines = [_control_record("sac", 0, 1.0),
+             RunRecord(run_id="mbrl-c-0", method="mbrl", env="pointmass", seed=0, profile="quick", status="ok",
+                       error=None, metrics={"final_eval_return": 2.0, "auc_eval_return": 1.0, "model_error_h1": 0.2},
+                       params={}, protocol={}, wall_time_s=1.0, started_at="", version="0", git_commit="x",
+                       task="control", settings="default").to_json()]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    rl = table("control", tmp_path).set_index("method")
+    assert np.isnan(rl.loc["sac", "model_error_h1_mean"]) and np.isnan(rl.loc["sac", "model_error_h1_std"])
+    assert rl.loc["mbrl", "model_error_h1_mean"] == pytest.approx(0.2) and rl.loc["mbrl", "model_error_h1_std"] == 0.0
+    assert rl.loc["sac", "final_eval_return_std"] == 0.0

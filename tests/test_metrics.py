@@ -53,6 +53,26 @@ def test_nmi_and_ari_bounds():
     assert metrics.ari(true, np.array([0, 1, 0, 1])) < 0.01
 
 
-def test_mismatched_lengths_raise():
-    with pytest.raises(ValueError):
-        metrics.score_episodes([np.zeros(3, int)], [np.zeros(4, int)])
+def test_contingency_counts_frames():
+    counts, true_ids, pred_ids = metrics.contingency(np.array([0, 0, 1, 2]), np.array([5, 6, 6, 6]))
+    assert true_ids.tolist() == [0, 1, 2] and pred_ids.tolist() == [5, 6]
+    assert counts.tolist() == [[1, 1], [0, 1], [0, 1]] and counts.dtype.kind == "i"
+    with pytest.raises(ValueError, match=r"differ in shape: \(3,\) vs \(4,\)"):
+        metrics.contingency(np.zeros(3, int), np.zeros(4, int))
+
+
+def test_apply_mapping_edge_cases():
+    assert metrics.apply_mapping(np.array([3, 4, 3]), {3: 0}).tolist() == [0, metrics.UNMATCHED, 0]  # 4 absent
+    empty = metrics.apply_mapping(np.array([], dtype=np.int64), {})
+    assert empty.shape == (0,) and empty.dtype == np.int64
+    assert metrics.accuracy(np.array([]), np.array([])) == 1.0
+
+
+@pytest.mark.parametrize("true, pred, message", [
+    ([np.zeros(3, int), np.zeros(3, int)], [np.zeros(3, int)], "^need the same, non-zero number of true and predicted"),
+    ([], [], "^need the same, non-zero number of true and predicted episodes$"),
+    ([np.zeros(3, int)], [np.zeros(4, int)], "^an episode has 3 true labels but 4 predictions$"),
+])
+def test_score_episodes_rejects_mismatched_input(true, pred, message):
+    with pytest.raises(ValueError, match=message):
+        metrics.score_episodes(true, pred)

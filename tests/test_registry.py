@@ -5,8 +5,9 @@ from dataclasses import dataclass
 import gymnasium as gym
 import pytest
 
-import envs
-from bench.registry import DuplicateIdError, Registry, UnknownIdError
+from bench import suite
+from bench.registry import DuplicateIdError, Registry, UnknownIdError, load_entry_point
+from bench.specs import CAPABILITIES
 from envs import ENVS
 from methods import METHODS
 
@@ -50,4 +51,16 @@ def test_env_spec_is_consistent_and_gymnasium_makes_it(spec):
 def test_required_envs_and_methods_registered():
     assert {"pointmass", "toy-switching"} <= set(ENVS.ids())
     assert {"oracle", "random", "hmm"} <= set(METHODS.ids())
-    assert envs.ENVS is ENVS
+
+
+def test_the_harness_reads_the_registries_the_packages_fill():
+    """``bench.suite`` is the only way bench reaches the registries: it must hand out the
+    packages' own registries (not copies), and every entry point in them must resolve."""
+    assert suite.envs() is ENVS and suite.methods() is METHODS
+    for spec in ENVS:
+        assert isinstance(load_entry_point(spec.entry_point), type), spec.id
+        assert callable(load_entry_point(spec.behaviour_policy)), spec.id
+        assert gym.spec(spec.gym_id).entry_point == spec.entry_point, spec.id
+    for spec in METHODS:
+        assert isinstance(load_entry_point(spec.entry_point), type), spec.id
+        assert set(spec.capabilities) <= set(CAPABILITIES) and spec.capabilities, spec.id

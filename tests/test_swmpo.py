@@ -173,14 +173,37 @@ def test_fit_identifies_toy_modes_and_run_info(fitted, toy_test):
     assert "0 -> 1" in SWMPO.describe_run(info)
 
 
+FITTED_ATTRIBUTES = ("n_modes_", "eps_", "present_", "primitives_", "standardiser_", "state_variances_",
+                     "switch_rate_", "fsm_", "error_matrix_")
+
+
+def _as_comparable(value):
+    """A fitted attribute as plain data, so that equality means the same fitted state."""
+    if isinstance(value, torch.nn.Module):
+        return {k: v.tolist() for k, v in value.state_dict().items()}
+    if isinstance(value, FSM):
+        return value.to_json()
+    if isinstance(value, Standardiser):
+        return value.to_dict()
+    if isinstance(value, np.ndarray):
+        return (value.dtype.kind, value.shape, np.nan_to_num(value, nan=-1.0).tolist())
+    return value
+
+
 def test_save_load_round_trip(fitted, toy_test, tmp_path):
     path = tmp_path / "swmpo.pt"
     fitted.save(path)
     loaded = SWMPO.load(path)
     assert loaded.get_params() == fitted.get_params()
-    for ep in toy_test:
-        np.testing.assert_array_equal(loaded.predict_modes(ep), fitted.predict_modes(ep))
+    for name in FITTED_ATTRIBUTES:
+        assert _as_comparable(getattr(loaded, name)) == _as_comparable(getattr(fitted, name)), name
+    assert type(loaded.n_modes_) is int and type(loaded.eps_) is float and type(loaded.switch_rate_) is float
+    assert loaded.fsm_.primitives is loaded.primitives_ and loaded.fsm_.standardiser is loaded.standardiser_
     assert loaded.run_info()["fsm"] == fitted.run_info()["fsm"]
+    for decode in ("viterbi", "segment", "track"):
+        before, after = (copy.copy(m).set_params(decode=decode) for m in (fitted, loaded))
+        for ep in toy_test:
+            np.testing.assert_array_equal(after.predict_modes(ep), before.predict_modes(ep), err_msg=decode)
 
 
 def test_same_seed_same_predictions(fitted, toy_dataset, toy_test):
@@ -211,10 +234,31 @@ def test_batched_step_equals_per_sample_loop(fitted, features):
         o1, s1 = fsm.step(state[i : i + 1], obs[i : i + 1], act[i : i + 1])
         torch.testing.assert_close(o1[0], next_obs[i], rtol=1e-5, atol=1e-5)
         assert int(s1[0]) == int(next_state[i])
-    # The primitive of each row's own state made its prediction.
-    expected = obs + base.primitives.forward_all(fsm.inputs(obs, act))[state, torch.arange(64)] \
-        * fsm.model.sd_d + fsm.model.mu_d
-    torch.testing.assert_close(next_obs, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_step_predicts_with_the_current_states_primitive(fitted, toy_test):
+    """An imagined step is the prediction of the row's own state's primitive: that primitive's
+    error on the imagined transition is zero and every other's is not; and on real transitions
+    the state of the true mode predicts the next observation far better than the other state."""
+    fsm = fitted.fsm_
+    g = torch.Generator().manual_seed(0)
+    state = torch.as_tensor(fsm.states)[torch.randint(len(fsm.states), (64,), generator=g)]
+    obs, act = torch.randn(64, 2, generator=g), torch.rand(64, 1, generator=g) * 2 - 1
+    next_obs, _ = fsm.step(state, obs, act)
+    errors = fsm.errors(obs, act, next_obs)[:, fsm.states]
+    own = errors[torch.arange(64), state]
+    assert float(own.max()) < 1e-8 and bool((errors.min(dim=1).values == own).all())
+    assert float(errors.max(dim=1).values.min()) > 1e-4
+    true = np.concatenate([e.transition_modes for e in toy_test])
+    pred = np.concatenate([fitted.predict_modes(e.without_labels()) for e in toy_test])
+    state_of = {t: s for s, t in match_labels(true, pred).items() if t != -1}  # true mode -> FSM state
+    o, a, n = (torch.as_tensor(np.concatenate(v), dtype=torch.float32)
+               for v in zip(*(e.transitions() for e in toy_test)))
+    right = torch.as_tensor([state_of[int(m)] for m in true])
+    wrong = torch.as_tensor([state_of[1 - int(m)] for m in true])
+    mse = {k: float(((fsm.step(s, o, a)[0] - n) ** 2).mean()) for k, s in (("right", right), ("wrong", wrong))}
+    assert mse["right"] < 0.1 * mse["wrong"], mse
+    assert mse["right"] < 0.1 * float(((n - o) ** 2).mean()), mse  # better than "nothing moves"
 
 
 def test_decoders_viterbi_segment_and_track(fitted, toy_test):
@@ -224,12 +268,28 @@ def test_decoders_viterbi_segment_and_track(fitted, toy_test):
         model = copy.copy(fitted).set_params(decode=decode)
         return np.concatenate([model.predict_modes(e) for e in toy_test])
 
-    tracked = np.concatenate([fitted.fsm_.track(*e.transitions()) for e in toy_test])
-    np.testing.assert_array_equal(decoded("track"), tracked)
-    for decode in ("viterbi", "segment"):
+    for decode in ("viterbi", "segment", "track"):
         assert set(np.unique(decoded(decode))) <= set(fitted.fsm_.states)
-        assert matched_accuracy(true, decoded(decode)) >= 0.95
-    assert matched_accuracy(true, tracked) >= 0.9
+        assert matched_accuracy(true, decoded(decode)) >= (0.9 if decode == "track" else 0.95), decode
+    # "track" runs the FSM: it starts in the state whose primitive explains the first transition
+    # best and then moves only as the current state's predicate tree says, one real step at a time.
+    fsm, tracker = fitted.fsm_, copy.copy(fitted).set_params(decode="track")
+    for ep in toy_test:
+        labels = tracker.predict_modes(ep)
+        o, a, n = (torch.as_tensor(v, dtype=torch.float32) for v in ep.transitions())
+        first = fsm.errors(o[:1], a[:1], n[:1])[0]
+        assert labels[0] == min(fsm.states, key=lambda s: float(first[s]))
+        feats = fsm.predicate_features(o, a, n)
+        for t in range(len(labels) - 1):
+            rule = fsm.next_state(torch.as_tensor([labels[t]]), feats[t : t + 1])
+            assert labels[t + 1] == int(rule[0]), t
+    # ... causally: label t reads transitions before t only, so changing o_{cut+1} onwards (which
+    # transitions cut and later contain) keeps labels 0..cut (viterbi's may change).
+    ep = toy_test[0]
+    cut = len(ep) // 2
+    altered = copy.deepcopy(ep)
+    altered.observations[cut + 1 :] = altered.observations[cut + 1 :][::-1]
+    np.testing.assert_array_equal(tracker.predict_modes(altered)[: cut + 1], tracker.predict_modes(ep)[: cut + 1])
     with pytest.raises(ValueError, match="decode"):
         SWMPO(decode="bogus").fit(ModeDataset([], [], 2, "toy-switching"))
 
@@ -298,4 +358,7 @@ def test_restarts_keep_the_one_whose_primitives_explain_best(toy_dataset, fitted
     kept = model.fsm_.errors(*(torch.as_tensor(v, dtype=torch.float32) for v in
                                (offline.obs, offline.act, offline.nxt))).min(dim=1).values.mean()
     assert float(kept) == pytest.approx(min(errors), rel=1e-4)
-    assert std.input_dims is None
+    # The restarts start from different seeds, so they are different solutions (one seed for all
+    # would make the choice empty), and all share the one standardiser of the offline data.
+    assert errors[0] != pytest.approx(errors[1], rel=1e-6)
+    assert std.to_dict() == fitted.fsm_.standardiser.to_dict()
