@@ -43,7 +43,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from bench.episode import Episode, ModeDataset
 from bench.threads import single_threaded
-from methods.base import ControlMethod, WorldModel
+from methods.base import WorldModel
 from methods.sac import SAC_DEFAULTS, SACAgent, StepCallback, sac_kwargs
 
 Array = np.ndarray
@@ -195,8 +195,11 @@ def episodes_from_buffer(rb: ReplayBuffer, unscale: Callable[[Array], Array]) ->
     return episodes
 
 
-class ModelBasedSAC(ControlMethod):
+class ModelBasedSAC(SACAgent):
     """MBPO: SAC on a mix of real and model transitions. Subclasses implement the two hooks.
+
+    A ``SACAgent`` (its hyperparameters, storage and deterministic ``act``) whose ``learn`` adds
+    the world model.
 
     Subclasses take every argument below (SAC's shared ones and this loop's) plus their own.
     """
@@ -232,15 +235,8 @@ class ModelBasedSAC(ControlMethod):
         self.rollout_horizon = rollout_horizon
         self.model_buffer_size = model_buffer_size
         self.real_ratio = real_ratio
-        self.sac_learning_rate = sac_learning_rate
-        self.sac_batch_size = sac_batch_size
-        self.sac_gamma = sac_gamma
-        self.sac_tau = sac_tau
-        self.sac_net_width = sac_net_width
-        self.sac_learning_starts = sac_learning_starts
-        self.sac_ent_coef = sac_ent_coef
-        self.gradient_steps = gradient_steps
-        self.seed = seed
+        SACAgent.__init__(self, sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width,
+                          sac_learning_starts, sac_ent_coef, gradient_steps, seed)
 
     # --- hooks --------------------------------------------------------------------------------
     def _init_world_model(self, dataset: ModeDataset | None, env: gym.Env) -> WorldModel:
@@ -306,9 +302,6 @@ class ModelBasedSAC(ControlMethod):
         with torch.no_grad():
             scaled = self.sac_.actor(torch.as_tensor(obs, dtype=torch.float32), deterministic=False)
         return self.sac_.policy.unscale_action(scaled.numpy())
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.sac_.predict(obs, deterministic=True)[0]
 
     def world_model(self) -> WorldModel | None:
         return self.wm_
