@@ -148,7 +148,8 @@ def _seed_everything(seed: int) -> None:
 def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dict[str, list]]:
     """Fit the method on the protocol's training data and score it on the test episodes."""
     method_spec = suite.methods().spec(spec.method)
-    dataset, test = protocol.build(spec.env, spec.protocol, offline_labels=method_spec.train_labels)
+    groups = protocol.load(spec.env, spec.protocol)
+    dataset, test = protocol.build(spec.env, spec.protocol, method_spec.train_labels, groups)
     method = method_class(spec.method)(**spec.params, seed=spec.seed)
     t0 = time.perf_counter()
     method.fit(dataset)
@@ -169,15 +170,14 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dic
             "timeline": {"true": [int(v) for v in truth[0]], "predicted": [int(v) for v in matched]}}
     stages = method.stage_labels()
     if stages:
-        info["stage_accuracy"] = stage_accuracy(spec, stages)
+        info["stage_accuracy"] = stage_accuracy(groups, stages)
     return metrics, info, {}
 
 
-def stage_accuracy(spec: RunSpec, stages: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+def stage_accuracy(groups: dict[str, dict], stages: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
     """Hungarian-matched framewise accuracy of each of a method's stage labellings of its training
-    transitions against the true modes (``ModeMethod.stage_labels``), keyed ``group/stage``; for
-    diagnosis only, after the method is fitted."""
-    groups = protocol.load(spec.env, spec.protocol)
+    transitions against the true modes (``ModeMethod.stage_labels``; ``groups``: the run's labelled
+    datasets, ``protocol.load``), keyed ``group/stage``; for diagnosis only, after the fit."""
     out = {}
     for group, by_stage in stages.items():
         episodes = protocol.pooled(groups[group])

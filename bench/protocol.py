@@ -82,10 +82,12 @@ def pooled(datasets: dict[DataRequest, list[Episode]]) -> list[Episode]:
     return [ep for episodes in datasets.values() for ep in episodes]
 
 
-def build(env_id: str, protocol: dict[str, Any], offline_labels: bool = False) -> tuple[ModeDataset, list[Episode]]:
+def build(env_id: str, protocol: dict[str, Any], offline_labels: bool = False,
+          groups: dict[str, dict[DataRequest, list[Episode]]] | None = None) -> tuple[ModeDataset, list[Episode]]:
     """(training dataset with labels withheld, labelled test episodes). ``offline_labels``: the
-    offline episodes keep theirs (only for a method whose spec says ``train_labels``)."""
-    groups = load(env_id, protocol)
+    offline episodes keep theirs (only for a method whose spec says ``train_labels``). ``groups``:
+    the run's datasets already loaded (``load``), so a caller that also needs them reads them once."""
+    groups = groups if groups is not None else load(env_id, protocol)
     offline = [ep if offline_labels else ep.without_labels() for ep in pooled(groups["offline"])]
     active = [ep.without_labels() for ep in pooled(groups["active"])]
     dataset = ModeDataset(offline=offline, active=active, n_modes=suite.envs().spec(env_id).n_modes, env_id=env_id)
