@@ -79,6 +79,7 @@ class EnvSpec:
         profiles: profile name -> Budget.
         description: one line for ``bench list``.
         min_mode_share: every mode's least share of offline behaviour-policy steps (tested).
+        paper: one of the SWMPO paper's environments; the leaderboard aggregates a method over these.
     """
 
     id: str
@@ -91,6 +92,7 @@ class EnvSpec:
     profiles: dict[str, Budget]
     description: str = ""
     min_mode_share: float = 0.05
+    paper: bool = False
 
     @property
     def n_modes(self) -> int:
@@ -120,6 +122,8 @@ class MethodSpec:
         extra_module: the module whose presence proves the extra is installed.
         install_hint: how to install the extra (shown when it is missing).
         hparams_file: the YAML of per-env hyperparameters (None: code defaults only).
+        reference: ``""`` for a method under evaluation; for a reference, what it marks on every
+            table: ``"exact"`` (handed the labels), ``"ceiling"`` (trained on labels), ``"floor"``.
         description: one line for ``bench list``.
     """
 
@@ -132,6 +136,7 @@ class MethodSpec:
     extra_module: str | None = None
     install_hint: str = ""
     hparams_file: str | None = None
+    reference: str = ""
     description: str = ""
 
 

@@ -47,6 +47,7 @@ register(
     EnvSpec(
         id="pointmass",
         gym_id="modebench/PointMass-v0",
+        paper=True,
         entry_point="envs.pointmass:PointMassEnv",
         mode_names=("land", "water", "ice"),
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
@@ -68,6 +69,7 @@ register(
     EnvSpec(
         id="lidar-racing",
         gym_id="modebench/LidarRacing-v0",
+        paper=True,
         entry_point="envs.lidar_racing:LidarRacingEnv",
         mode_names=("asphalt", "gravel", "ice", "mud"),
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(8)},
@@ -94,6 +96,7 @@ register(
     EnvSpec(
         id="salamander",
         gym_id="modebench/Salamander-v0",
+        paper=True,
         entry_point="envs.salamander:SalamanderEnv",
         mode_names=("land", "water"),
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
@@ -118,6 +121,7 @@ register(
     EnvSpec(
         id="bipedal-hardcore",
         gym_id="modebench/BipedalHardcore-v0",
+        paper=True,
         entry_point="envs.bipedal_hardcore:BipedalHardcoreEnv",
         mode_names=("grass", "stump", "stairs", "pit"),
         # start_mix = probabilities of starting on the pad / before a stump / stairs / pit.
