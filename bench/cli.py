@@ -141,7 +141,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from bench.leaderboard import BOARDS, write
 
-    shown = {"modes": ["env", "method", "profile", "n_seeds", "levenshtein_accuracy_mean",
+    shown = {"modes": ["env", "method", "profile", "reference", "n_seeds", "n_failed", "levenshtein_accuracy_mean",
                        "levenshtein_accuracy_std", "accuracy_mean", "fit_time_s_mean"],
              "control": ["env", "method", "profile", "n_seeds", "final_eval_return_iqm", "final_eval_return_mean",
                          "final_eval_return_ci_low", "final_eval_return_ci_high", "auc_eval_return_iqm"]}

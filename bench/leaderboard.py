@@ -14,11 +14,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench import records, stats
+from bench import records, stats, suite
 from bench.metrics import METRIC_KEYS
 
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
 GROUP = ["env", "method", "profile", "config", "settings"]
+AGGREGATE_ENV = "paper-envs"  # the aggregate rows' env column
 
 
 @dataclass(frozen=True)
@@ -46,36 +47,101 @@ def config_hash(params: dict) -> str:
     return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
 
 
-def table(task: str, results_dir: str | Path) -> pd.DataFrame:
-    """One row per (env, method, profile, config): n_seeds, mean/std of each metric over seeds,
-    and IQM with a 95% interval (Agarwal et al. 2021) for the board's interval metrics."""
-    board = BOARDS[task]
-    headline = board.interval_metrics[0]
-    rows = [{"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
-             "settings": r.settings or "?", "seed": r.seed, **r.metrics}
-            for r in records.load(results_dir)
-            if r.status == "ok" and r.task == task and headline in r.metrics]
-    columns = [*GROUP[:4], "settings", "n_seeds"] + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
-        + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
-    if not rows:
-        return pd.DataFrame(columns=columns)
-    frame = pd.DataFrame(rows)
-    # A seed re-run under the same config keeps its last record.
-    frame = frame.drop_duplicates(["env", "method", "profile", "config", "seed"], keep="last")
-    grouped = frame.groupby(GROUP, sort=True)
+def _reference(method: str) -> str:
+    """The method's ``MethodSpec.reference`` (``""`` for a method under evaluation or one no
+    longer registered)."""
+    registry = suite.methods()
+    return registry.spec(method).reference if method in registry else ""
+
+
+def _summarise(frame: pd.DataFrame, keys: list[str], board: Board) -> pd.DataFrame:
+    """n_seeds, mean/std of each metric and IQM [95% interval] per group of ``keys``."""
+    grouped = frame.groupby(keys, sort=True)
     out = grouped.size().rename("n_seeds").to_frame()
     for key in board.metrics:
         if key in frame:
-            out[f"{key}_mean"] = grouped[key].mean()
-            # one seed: std 0; a metric the group's runs never report: no std either
-            out[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0).where(grouped[key].count() > 0)
+            # A metric some of the group's runs lack (recorded before it existed) is left blank
+            # rather than averaged over the runs that have it.
+            complete = grouped[key].count() == out["n_seeds"]
+            out[f"{key}_mean"] = grouped[key].mean().where(complete)
+            # one seed: std 0
+            out[f"{key}_std"] = grouped[key].std(ddof=1).fillna(0.0).where(complete)
     for key in board.interval_metrics:
         ci = grouped[key].apply(lambda v: stats.stratified_bootstrap_ci(v.to_numpy(), reps=1000))
         out[f"{key}_iqm"] = ci.map(lambda t: t[0])
         out[f"{key}_ci_low"] = ci.map(lambda t: t[1])
         out[f"{key}_ci_high"] = ci.map(lambda t: t[2])
-    out = out.reset_index()
-    return out.sort_values(["env", "profile", board.sort_by], ascending=[True, True, False])
+    return out.reset_index()
+
+
+def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
+    """One row per method and profile over the paper's envs (``EnvSpec.paper``), from each env's
+    default-settings runs, on the seeds every one of those envs has: metric means over all
+    (seed, env) cells and the IQM of the headline with a stratified bootstrap interval (runs
+    resampled within each env, as Agarwal et al. 2021)."""
+    paper = [e.id for e in suite.envs().list() if e.paper]
+    default = frame[(frame["settings"] == "default") & frame["env"].isin(paper)]
+    rows = []
+    for (method, profile), runs in default.groupby(["method", "profile"], sort=True):
+        if set(runs["env"]) != set(paper) or runs.groupby("env")["config"].nunique().max() > 1:
+            continue
+        seeds = set.intersection(*(set(g["seed"]) for _, g in runs.groupby("env")))
+        if not seeds:
+            continue
+        cells = runs[runs["seed"].isin(seeds)]
+        row = {"env": AGGREGATE_ENV, "method": method, "profile": profile, "config": "per-env",
+               "settings": "default", "n_seeds": len(seeds)}
+        for key in board.metrics:
+            if key in cells and cells[key].notna().all():
+                row[f"{key}_mean"] = cells[key].mean()
+                row[f"{key}_std"] = cells[key].std(ddof=1) if len(cells) > 1 else 0.0
+        for key in board.interval_metrics:  # a (seed, env) matrix
+            matrix = cells.pivot(index="seed", columns="env", values=key).to_numpy()
+            point, low, high = stats.stratified_bootstrap_ci(matrix, reps=1000)
+            row.update({f"{key}_iqm": point, f"{key}_ci_low": low, f"{key}_ci_high": high})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def table(task: str, results_dir: str | Path) -> pd.DataFrame:
+    """One row per (env, method, profile, config): n_seeds, mean/std of each metric over seeds,
+    IQM with a 95% interval (Agarwal et al. 2021) for the board's interval metrics, the seeds
+    whose runs failed (``n_failed``), whether the method is a reference, and per method one
+    aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``)."""
+    board = BOARDS[task]
+    headline = board.interval_metrics[0]
+    columns = [*GROUP[:4], "settings", "reference", "n_seeds", "n_failed"] \
+        + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
+        + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
+    recs = [r for r in records.load(results_dir) if r.task == task]
+
+    def key(r: records.RunRecord) -> dict:
+        return {"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
+                "settings": r.settings or "?", "seed": r.seed}
+
+    rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]
+    if not rows and not recs:
+        return pd.DataFrame(columns=columns)
+    frame = pd.DataFrame(rows, columns=[*GROUP, "seed"] if not rows else None)
+    # A seed re-run under the same config keeps its last record.
+    frame = frame.drop_duplicates([*GROUP, "seed"], keep="last")
+    out = _summarise(frame, GROUP, board) if len(frame) else pd.DataFrame(columns=GROUP)
+    # Seeds whose every record under a config failed (a time limit, an error).
+    failed = pd.DataFrame([key(r) for r in recs if r.status != "ok"], columns=[*GROUP, "seed"])
+    failed = failed.drop_duplicates().merge(frame[[*GROUP, "seed"]], how="left", indicator=True)
+    failed = failed[failed["_merge"] == "left_only"].groupby(GROUP).size().rename("n_failed").reset_index()
+    out = out.merge(failed, on=GROUP, how="outer")
+    out["n_seeds"] = out["n_seeds"].fillna(0).astype(int)
+    out["n_failed"] = out["n_failed"].fillna(0).astype(int)
+    if len(frame):
+        out = pd.concat([out, aggregate(frame, board)], ignore_index=True)
+    out["n_failed"] = out["n_failed"].fillna(0).astype(int)
+    out["reference"] = out["method"].map(_reference)
+    out = out.reindex(columns=columns)
+    order = out["env"] == AGGREGATE_ENV
+    out = out.assign(_aggregate=order).sort_values(["_aggregate", "env", "profile", board.sort_by],
+                                                  ascending=[True, True, True, False], na_position="last")
+    return out.drop(columns="_aggregate").reset_index(drop=True)
 
 
 def write(task: str, results_dir: str | Path, out_dir: str | Path = LEADERBOARD_DIR) -> tuple[Path, pd.DataFrame]:

@@ -174,3 +174,57 @@ def test_a_metric_a_row_never_reports_has_no_mean_and_no_std(tmp_path):
     assert np.isnan(rl.loc["sac", "model_error_h1_mean"]) and np.isnan(rl.loc["sac", "model_error_h1_std"])
     assert rl.loc["mbrl", "model_error_h1_mean"] == pytest.approx(0.2) and rl.loc["mbrl", "model_error_h1_std"] == 0.0
     assert rl.loc["sac", "final_eval_return_std"] == 0.0
+
+
+def test_reference_methods_are_marked_and_failed_seeds_counted(tmp_path):
+    """oracle, supervised and random carry their reference kind; a seed whose only records
+    failed counts in n_failed (a failure re-run ok does not), and a configuration that never
+    succeeded still has its row, with no metrics."""
+    lines = [_mode_record(m, 0, a) for m, a in (("oracle", 1.0), ("supervised", 0.9), ("random", 0.4))]
+    lines += [_mode_record("hmm", 0, 0.0, status="failed"), _mode_record("hmm", 0, 0.7),
+              _mode_record("hmm", 1, 0.8), _mode_record("hmm", 2, 0.0, status="failed")]
+    lines += [_mode_record("slds", s, 0.0, status="failed", params={"k": 2}) for s in (0, 1)]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path).set_index("method")
+    assert board["reference"].fillna("").to_dict() == {"oracle": "exact", "supervised": "ceiling", "random": "floor",
+                                                       "hmm": "", "slds": ""}
+    assert (board.loc["hmm", "n_seeds"], board.loc["hmm", "n_failed"]) == (2, 1)
+    assert board.loc["hmm", "levenshtein_accuracy_mean"] == pytest.approx(0.75)
+    assert (board.loc["slds", "n_seeds"], board.loc["slds", "n_failed"]) == (0, 2)
+    assert np.isnan(board.loc["slds", "levenshtein_accuracy_mean"])
+    assert list(board.index)[-1] == "slds"  # no score: last
+
+
+def test_a_metric_some_seeds_lack_is_left_blank(tmp_path):
+    """Runs recorded before a metric existed do not make a mean of the runs that have it."""
+    old = json.loads(_mode_record("hmm", 0, 0.5))
+    del old["metrics"]["nmi"]
+    (tmp_path / "records.jsonl").write_text(json.dumps(old) + "\n" + _mode_record("hmm", 1, 0.7) + "\n")
+    (row,) = table("modes", tmp_path).to_dict("records")
+    assert np.isnan(row["nmi_mean"]) and np.isnan(row["nmi_std"])
+    assert row["ari_mean"] == pytest.approx(0.6)
+
+
+PAPER_ENVS = ("pointmass", "lidar-racing", "salamander", "bipedal-hardcore")
+
+
+def test_aggregate_row_over_the_paper_envs(tmp_path):
+    """One row per method over the four paper envs on the seeds all four have, from default
+    settings only; its IQM and interval are the stratified bootstrap of the (seed, env) matrix.
+    A method missing a paper env gets no aggregate row; toy-switching never enters."""
+    rng = np.random.default_rng(1)
+    scores = rng.uniform(0.3, 1.0, (3, 4))
+    lines = [_mode_record("hmm", s, scores[s, e], env=env) for s in range(3) for e, env in enumerate(PAPER_ENVS)]
+    lines += [_mode_record("hmm", 3, 0.0, env="pointmass"),  # a seed the other envs lack
+              _mode_record("hmm", 0, 0.0, env="toy-switching"),
+              _mode_record("hmm", 0, 0.0, env="lidar-racing", params={"k": 9}, settings="k=9")]
+    lines += [_mode_record("swmpo", 0, 0.9, env=env) for env in PAPER_ENVS[:3]]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path)
+    agg = board[board["env"] == "paper-envs"]
+    assert list(agg["method"]) == ["hmm"] and board.iloc[-1]["env"] == "paper-envs"  # aggregates last
+    (row,) = agg.to_dict("records")
+    assert row["n_seeds"] == 3 and row["levenshtein_accuracy_mean"] == pytest.approx(scores.mean())
+    by_env_name = scores[:, np.argsort(PAPER_ENVS)]  # the matrix's columns are the envs in id order
+    assert (row["levenshtein_accuracy_iqm"], row["levenshtein_accuracy_ci_low"],
+            row["levenshtein_accuracy_ci_high"]) == pytest.approx(stats.stratified_bootstrap_ci(by_env_name, reps=1000))
