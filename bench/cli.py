@@ -1,4 +1,4 @@
-"""``bench``: list, collect, diagnose, run, leaderboard, report, show.
+"""``bench``: list, collect, diagnose, run, tune, leaderboard, report, show.
 
 Bad input prints one line on stderr and exits 2, before anything is written.
 """
@@ -118,6 +118,30 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from bench import tune
+
+    check_profile(args.profile)
+    if args.dev_seeds is not None and args.dev_seeds < 1:
+        raise UsageError("--dev-seeds must be at least 1")
+    seeds = tuple(args.seed) if args.seed else \
+        tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
+    tune.check_dev_seeds(seeds)
+    for method in args.method:  # validate everything before the first trial
+        suite.methods().spec(method)
+        tune.search_space(method)
+    for env in args.env:
+        suite.envs().spec(env)
+    for env in args.env:
+        for method in args.method:
+            result = tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
+                               progress=lambda line: print(line, flush=True))
+            where = "not written (--no-write)" if args.no_write else f"written to {tune.write_best(result)}"
+            print(f"{method} {env}: best {tune.OBJECTIVE} {result.best_value:.4f} over {result.n_trials} trials "
+                  f"{json.dumps(result.best_params)}; {where}")
+    return 0
+
+
 def cmd_diagnose(args: argparse.Namespace) -> int:
     from bench import diagnostics, protocol
     from bench.hparams import env_dynamics_dims
@@ -235,6 +259,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default="local", help="local (default) or ray")
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("tune", help="Optuna search of a method's search_space on development seeds (1000+)")
+    p.add_argument("--method", action="append", required=True, help="repeatable: every method gets the same budget")
+    p.add_argument("--env", action="append", required=True)
+    p.add_argument("--trials", type=int, required=True, help="finished trials per study (a larger N resumes it)")
+    p.add_argument("--profile", default="quick")
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--dev-seeds", type=int, help="use seeds 1000..1000+N-1 (default 2)")
+    group.add_argument("--seed", type=int, action="append", help="an explicit development seed >= 1000 (repeatable)")
+    p.add_argument("--results", default="results/tune", help="records of the trials' runs")
+    p.add_argument("--studies", default="studies", help="folder of the Optuna journal files")
+    p.add_argument("--no-write", action="store_true", help="report the best values without editing the YAML")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("leaderboard", help="write leaderboards/mode_id.csv and rl.csv from the records")
     p.add_argument("--results", default=DEFAULT_RESULTS)

@@ -8,6 +8,7 @@ import yaml
 from bench import suite
 from bench.hparams import HParamError, method_class, parse_overrides, resolve, signature_defaults, split_overrides
 from bench.specs import MethodSpec
+from bench.tune import SEARCH_SPACE, search_space
 
 LAYERS = """
 default:
@@ -66,6 +67,9 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
     defaults = signature_defaults(method_class(spec.id))
     table = yaml.safe_load(open(spec.hparams_file)) or {}
     for layer, values in table.items():
+        if layer == SEARCH_SPACE:
+            search_space(spec.id)  # validates it
+            continue
         assert layer == "default" or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
         for key, value in (values or {}).items():
             assert key in defaults and defaults[key] is not inspect.Parameter.empty, (spec.id, layer, key)

@@ -4,3 +4,7 @@
 default:
   max_train_steps: 20000
   max_fit_seconds: 480.0
+search_space:  # bench tune (bench/tune.py); the same for every env
+  kappa: {type: float, low: 1.0, high: 1000.0, log: true}
+  num_em_iters: {type: int, low: 20, high: 100}
+  n_restarts: {type: int, low: 1, high: 4}

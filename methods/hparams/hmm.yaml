@@ -4,3 +4,8 @@ pointmass:
   # (quick, seeds 1-2: 0.41 / 0.39 levenshtein accuracy with all dims, 0.99 / 0.99 with the
   # velocities, the env's dynamics_dims).
   obs_dims: dynamics
+search_space:  # bench tune (bench/tune.py); the same for every env
+  covariance_type: {type: categorical, choices: [full, diag]}
+  n_iter: {type: int, low: 20, high: 200, log: true}
+  n_restarts: {type: int, low: 1, high: 5}
+  include_obs: {type: categorical, choices: [true, false]}

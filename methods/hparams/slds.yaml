@@ -9,3 +9,7 @@ pointmass:
   n_restarts: 2
   num_iters: 15
   max_fit_seconds: 600.0
+search_space:  # bench tune (bench/tune.py); the same for every env
+  num_iters: {type: int, low: 10, high: 40}
+  emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
+  n_restarts: {type: int, low: 1, high: 3}

@@ -10,3 +10,10 @@ pointmass:
   # the held-out layout: 0.959 mean accuracy with all dims, 0.993 with the velocities, the env's
   # dynamics_dims).
   obs_dims: dynamics
+search_space:  # bench tune (bench/tune.py): only the paper's stages' knobs, so a tuned default stays the paper's algorithm
+  z_dim: {type: int, low: 1, high: 4}
+  beta: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
+  eq1_epochs: {type: float, low: 20.0, high: 120.0}
+  primitive_epochs: {type: float, low: 20.0, high: 80.0}
+  eps_quantile: {type: float, low: 0.01, high: 0.2}
+  n_restarts: {type: int, low: 1, high: 5}

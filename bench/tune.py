@@ -1,0 +1,207 @@
+"""``bench tune``: Optuna search over a method's declared hyperparameters, on development seeds.
+
+A method's YAML declares what may be tuned in a ``search_space`` section (one per method, the
+same for every env)::
+
+    search_space:
+      z_dim: {type: int, low: 1, high: 4}
+      beta: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
+      decode: {type: categorical, choices: [viterbi, segment]}
+
+A trial runs the method with the suggested values on every development seed (``DEV_SEEDS``,
+1000 and up, disjoint from the evaluation seeds 0..n-1 of every profile) and scores the mean
+Levenshtein accuracy. Fairness is by construction: ``--trials N`` is the study's total of
+finished trials, the same for every method tuned on an env (``bench tune --method a --method b``
+gives each the same N and seeds). The study lives in an Optuna journal file
+(``<studies>/<method>-<env>-<profile>.journal``), so a second call with a larger N resumes it;
+its runs are ordinary records (``--results``), so a trial already run is read back, not re-run.
+The best values are written into the method's YAML under the env, with a comment naming the
+study (trials, seeds, best value); values equal to the code's defaults are dropped there, as
+the YAMLs hold only what differs.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from bench import records, suite
+from bench.hparams import HParamError, method_class, signature_defaults
+
+SEARCH_SPACE = "search_space"  # the YAML section; never an env id
+DEV_SEED_START = 1000
+DEV_SEEDS = (1000, 1001)
+OBJECTIVE = "levenshtein_accuracy"
+TYPES = ("int", "float", "categorical")
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    method: str
+    env: str
+    profile: str
+    n_trials: int
+    seeds: tuple[int, ...]
+    best_value: float
+    best_params: dict[str, Any]
+    path: Path
+
+    def comment(self) -> str:
+        seeds = ", ".join(map(str, self.seeds))
+        return (f"bench tune: study {self.path.name}, {self.n_trials} trials, {self.profile} profile, "
+                f"dev seeds {seeds}, best mean {OBJECTIVE} {self.best_value:.4f}")
+
+
+def check_dev_seeds(seeds: list[int] | tuple[int, ...]) -> None:
+    if not seeds:
+        raise ValueError("need at least one development seed")
+    low = [s for s in seeds if s < DEV_SEED_START]
+    if low:
+        raise ValueError(f"tuning seeds must be development seeds >= {DEV_SEED_START} (disjoint from the "
+                         f"evaluation seeds); got {low[0]}")
+
+
+def search_space(method_id: str) -> dict[str, dict[str, Any]]:
+    """The method's declared search space, validated against its hyperparameters."""
+    path = suite.methods().spec(method_id).hparams_file
+    table = yaml.safe_load(Path(path).read_text()) or {} if path else {}
+    space = table.get(SEARCH_SPACE) or {}
+    if not space:
+        raise ValueError(f"method {method_id!r} declares no {SEARCH_SPACE} in its YAML; nothing to tune")
+    known = signature_defaults(method_class(method_id))
+    for name, dist in space.items():
+        where = f"{method_id} {SEARCH_SPACE}.{name}"
+        if name not in known:
+            raise HParamError(f"{where}: no such hyperparameter")
+        kind = (dist or {}).get("type")
+        if kind not in TYPES:
+            raise HParamError(f"{where}: type must be one of {', '.join(TYPES)}")
+        if kind == "categorical" and not dist.get("choices"):
+            raise HParamError(f"{where}: categorical needs choices")
+        if kind != "categorical" and not dist.get("low", 0) < dist.get("high", 0):
+            raise HParamError(f"{where}: needs low < high")
+    return space
+
+
+def suggest(trial: Any, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """One Optuna suggestion per declared hyperparameter."""
+    values = {}
+    for name, dist in space.items():
+        if dist["type"] == "int":
+            values[name] = trial.suggest_int(name, int(dist["low"]), int(dist["high"]), log=bool(dist.get("log")))
+        elif dist["type"] == "float":
+            values[name] = trial.suggest_float(name, float(dist["low"]), float(dist["high"]),
+                                               log=bool(dist.get("log")))
+        else:
+            values[name] = trial.suggest_categorical(name, list(dist["choices"]))
+    return values
+
+
+def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
+    return Path(studies_dir) / f"{method}-{env}-{profile}.journal"
+
+
+def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: dict[str, Any],
+           results: Path) -> tuple[float, list[str]]:
+    """Mean objective over the seeds (a failed run scores 0) and the run ids used."""
+    from bench.harness import make_specs, prepare_data, run_one
+
+    specs = make_specs([method], [env], list(seeds), profile, {f"{method}.{k}": v for k, v in values.items()},
+                       ["modes"])
+    done = {r.run_id: r for r in records.load(results) if r.status == "ok"}
+    prepare_data([s for s in specs if s.run_id not in done])
+    scores = []
+    for spec in specs:
+        record = done.get(spec.run_id)
+        if record is None:
+            record = run_one(spec)
+            records.append(record, results)
+        scores.append(record.metrics.get(OBJECTIVE, 0.0) if record.status == "ok" else 0.0)
+    return sum(scores) / len(scores), [s.run_id for s in specs]
+
+
+def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tuple[int, ...] = DEV_SEEDS,
+         results: str | Path = "results/tune", studies: str | Path = "studies",
+         progress: Callable[[str], None] | None = None) -> StudyResult:
+    """Run (or resume) the study until it holds ``n_trials`` finished trials."""
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    if n_trials < 1:
+        raise ValueError("--trials must be at least 1")
+    seeds = tuple(seeds)
+    check_dev_seeds(seeds)
+    suite.envs().spec(env)
+    space = search_space(method)
+    path = study_path(studies, method, env, profile)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(study_name=path.stem, storage=JournalStorage(JournalFileBackend(str(path))),
+                                direction="maximize", sampler=optuna.samplers.TPESampler(seed=0),
+                                load_if_exists=True)
+    setup = {"seeds": list(seeds), "profile": profile, "objective": OBJECTIVE, "search_space": space}
+    if study.user_attrs.get("setup", setup) != setup:
+        raise ValueError(f"study {path} was run with other seeds, profile or search space; "
+                         f"use another --studies folder")
+    study.set_user_attr("setup", setup)
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    results = Path(results)
+
+    def objective(trial: Any) -> float:
+        values = suggest(trial, space)
+        value, run_ids = _score(method, env, profile, seeds, values, results)
+        trial.set_user_attr("run_ids", run_ids)
+        if progress:
+            progress(f"{method} {env} trial {trial.number}: {OBJECTIVE} {value:.4f} {json.dumps(values)}")
+        return value
+
+    if n_trials > len(finished):
+        study.optimize(objective, n_trials=n_trials - len(finished))
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    best = study.best_trial
+    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(best.params), path)
+
+
+def _dump(value: Any) -> str:
+    return yaml.safe_dump(value, default_flow_style=True, width=1000).strip().removesuffix("...").strip()
+
+
+def write_best(result: StudyResult) -> Path:
+    """Write the study's best values under the env in the method's YAML (text edit, so the file's
+    comments stay): the env's earlier tuned block (its ``# bench tune:`` comment and keys) is
+    replaced, other keys of the env stay, and values equal to the code's defaults are dropped."""
+    spec = suite.methods().spec(result.method)
+    if spec.hparams_file is None:
+        raise ValueError(f"method {result.method!r} has no hyperparameter YAML to write into")
+    path = Path(spec.hparams_file)
+    defaults = signature_defaults(method_class(result.method))
+    layer = (yaml.safe_load(path.read_text()) or {}).get("default") or {}
+    values = {k: v for k, v in result.best_params.items() if k in layer or defaults.get(k) != v}
+    lines = path.read_text().splitlines()
+    block = [f"  # {result.comment()}"] + [f"  {k}: {_dump(v)}" for k, v in sorted(values.items())]
+    header = f"{result.env}:"
+    if header not in lines:
+        lines += [header, *block] if values else [header, f"  # {result.comment()} (the code's defaults)"]
+    else:
+        start = lines.index(header) + 1
+        end = next((i for i in range(start, len(lines)) if lines[i] and not lines[i].startswith(" ")), len(lines))
+        tuned = set(result.best_params)
+
+        def kept(line: str) -> bool:  # drop the earlier tuned block: its comment and the tuned keys
+            key = re.match(r"  (\w+):", line)
+            return not line.startswith("  # bench tune:") and not (key and key.group(1) in tuned)
+
+        lines[start:end] = block + [ln for ln in lines[start:end] if kept(ln)]
+    text = "\n".join(lines) + "\n"
+    yaml.safe_load(text)  # never write a file that does not parse
+    tmp = path.with_suffix(".yaml.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,81 @@
+"""bench tune: search spaces, development seeds only, resumable studies, best values into the YAML."""
+
+from __future__ import annotations
+
+import dataclasses
+import shutil
+
+import pytest
+import yaml
+
+from bench import records, suite, tune
+from bench.cli import main
+from bench.hparams import method_class, resolve, signature_defaults
+
+
+@pytest.fixture
+def hmm_yaml(tmp_path, monkeypatch):
+    """hmm's spec pointing at a scratch copy of its YAML (tests never edit the shipped one)."""
+    spec = suite.methods().spec("hmm")
+    copy = tmp_path / "hmm.yaml"
+    shutil.copy(spec.hparams_file, copy)
+    monkeypatch.setitem(suite.methods()._specs, "hmm", dataclasses.replace(spec, hparams_file=str(copy)))
+    return copy
+
+
+def test_evaluation_seeds_are_refused(tmp_path, capsys):
+    with pytest.raises(ValueError, match="development seeds >= 1000"):
+        tune.check_dev_seeds([1000, 4])
+    assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--seed", "3",
+                 "--studies", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "development seeds" in err and not list(tmp_path.iterdir())
+
+
+def test_a_bad_search_space_is_one_clear_error(hmm_yaml):
+    table = yaml.safe_load(hmm_yaml.read_text())
+    for bad, message in (({"n_itr": {"type": "int", "low": 1, "high": 3}}, "no such hyperparameter"),
+                         ({"n_iter": {"type": "integer", "low": 1, "high": 3}}, "type must be"),
+                         ({"n_iter": {"type": "int", "low": 3, "high": 3}}, "low < high"),
+                         ({"covariance_type": {"type": "categorical"}}, "needs choices")):
+        hmm_yaml.write_text(yaml.safe_dump({**table, "search_space": bad}))
+        with pytest.raises(ValueError, match=message):
+            tune.search_space("hmm")
+    hmm_yaml.write_text(yaml.safe_dump({k: v for k, v in table.items() if k != "search_space"}))
+    with pytest.raises(ValueError, match="declares no search_space"):
+        tune.search_space("hmm")
+    with pytest.raises(ValueError, match="declares no search_space"):
+        tune.search_space("oracle")  # no YAML at all
+
+
+def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, hmm_yaml):
+    results, studies = tmp_path / "runs", tmp_path / "studies"
+    lines = []
+    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000,), results, studies, progress=lines.append)
+    assert first.n_trials == 2 and len(lines) == 2 and first.path.exists()
+    runs = records.load(results)
+    assert {r.seed for r in runs} == {1000} and all(r.status == "ok" for r in runs)
+    assert first.best_value == max(r.metrics["levenshtein_accuracy"] for r in runs)
+    assert set(first.best_params) == set(tune.search_space("hmm"))
+    # Resuming to 3 trials runs exactly one more; the first two come from the journal.
+    second = tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    assert second.n_trials == 3 and len(lines) == 3 and second.best_value >= first.best_value
+    with pytest.raises(ValueError, match="other seeds"):
+        tune.tune("hmm", "toy-switching", 4, "smoke", (1000, 1001), results, studies)
+
+    before = hmm_yaml.read_text()
+    tune.write_best(second)
+    text = hmm_yaml.read_text()
+    assert text.startswith(before.split("\n", 1)[0])  # the file's comments stay
+    assert "# Positions and the goal vector carry no dynamics" in text
+    assert text.count("bench tune: study hmm-toy-switching-smoke.journal, 3 trials") == 1
+    params, code = resolve("hmm", "toy-switching"), signature_defaults(method_class("hmm"))
+    written = yaml.safe_load(text)["toy-switching"] or {}
+    for key, value in second.best_params.items():
+        assert params[key] == value and written.get(key, code[key]) == value
+        assert key not in written or value != code[key]  # only what differs from the code
+    # Writing again replaces the tuned block instead of adding a second one.
+    tune.write_best(dataclasses.replace(second, n_trials=9, best_params={**second.best_params, "n_iter": 33}))
+    again = yaml.safe_load(hmm_yaml.read_text())
+    assert hmm_yaml.read_text().count("bench tune:") == 1 and again["toy-switching"]["n_iter"] == 33
+    assert again["pointmass"] == yaml.safe_load(before)["pointmass"]
