@@ -92,7 +92,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from bench import records
     from bench.executors import check_executor, execute
-    from bench.harness import make_specs, prepare_data
+    from bench.harness import make_specs, prepare_data, recorded_ok
 
     check_executor(args.executor)
     if args.workers is not None and args.workers < 1:
@@ -100,7 +100,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     overrides = parse_overrides(args.set or [])
     specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task)
     results = Path(args.results)
-    done = records.completed_ids(results)
+    done = recorded_ok(results)
     todo = [s for s in specs if s.run_id not in done]
     skipped = len(specs) - len(todo)
     if skipped:

@@ -18,13 +18,14 @@ import threading
 import time
 import warnings
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from bench import protocol, provenance, suite
+from bench import protocol, provenance, records, suite
 from bench.control import evaluate_control
-from bench.hparams import method_class, run_params, settings, split_overrides
+from bench.hparams import canonical, method_class, run_params, settings, split_overrides
 from bench.metrics import apply_mapping, match_labels, score_episodes
 from bench.records import RunRecord
 from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
@@ -106,6 +107,18 @@ def captured_warnings() -> Iterator[list[str]]:
             out.append(f"... and {dropped} more warning(s)")
 
 
+def recorded_ok(results_dir: str | Path) -> set[str]:
+    """Run ids recorded ``ok``, also under their canonical hyperparameters (``hparams.canonical``),
+    so a matrix resumes over runs recorded before a hyperparameter was added."""
+    done = set()
+    for r in records.load(results_dir):
+        if r.status == "ok":
+            done.add(r.run_id)
+            done.add(RunSpec(r.method, r.env, r.seed, r.profile, canonical(r.method, r.params), r.protocol,
+                             r.task).run_id)
+    return done
+
+
 def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, profile: str,
                overrides: dict[str, Any] | None = None, tasks: list[str] | None = None) -> list[RunSpec]:
     """Validate everything (ids, profile, seeds, tasks, hyperparameters) and build the matrix's specs.
@@ -127,6 +140,11 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
             method_tasks = [t for t in tasks if t in method.capabilities]
             if not method_tasks:
                 raise ValueError(f"method {method.id!r} has no {' or '.join(repr(t) for t in tasks)} capability")
+            # An env without a control budget (rl_steps 0: no actions or no task) has no control task.
+            method_tasks = [t for t in method_tasks if t != "control" or env.budget(profile).rl_steps > 0]
+            if not method_tasks:
+                raise ValueError(f"env {env.id!r} has no control task (rl_steps is 0 under the {profile!r} profile); "
+                                 f"method {method.id!r} has no other task to run on it")
             check_extra(method)
             for task in method_tasks:
                 params = run_params(method.id, env.id, per_method[method.id], task)

@@ -9,6 +9,11 @@ Two values are resolved per env when a run is built (``run_params``): ``n_modes:
 env's mode count and ``obs_dims`` / ``error_dims: dynamics`` the env's ``dynamics_dims`` (the observation dims
 whose change carries the dynamics; all dims where an env names none).
 
+A hyperparameter added to a method after records of it existed is listed, with the value that
+reproduces the earlier runs, in its spec's ``added_params``; ``canonical`` drops it at that
+value, so a run id, a resumed matrix and a leaderboard configuration treat a run recorded with
+it and one recorded before it as the same configuration.
+
 Ranges and choices are declared next to the hyperparameters, in the spirit of scikit-learn's
 ``_parameter_constraints``: a method class's ``param_constraints`` maps a name to one constraint
 or a tuple of alternatives, and a value is valid when any alternative accepts it. An alternative
@@ -205,7 +210,15 @@ def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = N
         if params.get(key) == DYNAMICS:
             dims = env_dynamics_dims(env_id)
             params[key] = None if dims is None else list(dims)
-    return params
+    return canonical(method_id, params)
+
+
+def canonical(method_id: str, params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` without the method's ``added_params`` that hold the value the runs before them
+    had (module doc); unchanged for a method no longer registered."""
+    methods = suite.methods()
+    added = methods.spec(method_id).added_params if method_id in methods else {}
+    return {k: v for k, v in params.items() if k not in added or _as_recorded(v) != _as_recorded(added[k])}
 
 
 def _as_recorded(value: Any) -> Any:

@@ -1,7 +1,9 @@
 """Records -> leaderboard tables (pandas), one CSV per task. Reads records only.
 
 Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` hashes a run's
-hyperparameters and ``settings`` (written into the record when the run was made) names those
+hyperparameters (``hparams.canonical``: one recorded before a hyperparameter was added and one
+recorded with it at the value that reproduces the earlier runs are one configuration) and
+``settings`` (written into the record when the run was made) names those
 that differed from the method's defaults then.
 """
 
@@ -14,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench import records, stats, suite
+from bench import hparams, records, stats, suite
 from bench.metrics import METRIC_KEYS
 
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
@@ -116,7 +118,8 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
     recs = [r for r in records.load(results_dir) if r.task == task]
 
     def key(r: records.RunRecord) -> dict:
-        return {"env": r.env, "method": r.method, "profile": r.profile, "config": config_hash(r.params),
+        return {"env": r.env, "method": r.method, "profile": r.profile,
+                "config": config_hash(hparams.canonical(r.method, r.params)),
                 "settings": r.settings or "?", "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]

@@ -10,6 +10,7 @@ from typing import Any
 
 PROFILES = ("smoke", "quick", "paper")
 CAPABILITIES = ("modes", "control")  # a run's task is one of these
+ENV_APIS = ("gymnasium", "parallel")  # EnvSpec.api: a gymnasium.Env or a pettingzoo.ParallelEnv
 
 
 def check_profile(profile: str) -> None:
@@ -69,17 +70,21 @@ class EnvSpec:
 
     Attributes:
         id: CLI id, e.g. ``"pointmass"``.
-        gym_id: gymnasium id under the ``modebench/`` namespace.
-        entry_point: ``"module:Class"`` of the gymnasium.Env.
+        gym_id: gymnasium id under the ``modebench/`` namespace (``""`` for a parallel env).
+        entry_point: ``"module:Class"`` of the gymnasium.Env (or the pettingzoo.ParallelEnv).
         mode_names: the ground-truth modes, in label order.
         offline_variants: variant name -> constructor kwargs (same modes, other layouts).
         active_variant: the held-out variant's name; its kwargs are in ``variants``.
         behaviour_policy: ``"module:function"``; ``function(env, seed) -> policy(obs) -> action``,
-            built after each reset, may read ``env.unwrapped`` (it only collects data).
+            built after each reset, may read ``env.unwrapped`` (it only collects data); for a
+            parallel env ``function(env, seed, agent)``, one policy per agent.
         profiles: profile name -> Budget.
         description: one line for ``bench list``.
         min_mode_share: every mode's least share of offline behaviour-policy steps (tested).
         paper: one of the SWMPO paper's environments; the leaderboard aggregates a method over these.
+        api: ``"gymnasium"`` (a gymnasium.Env, registered with gymnasium) or ``"parallel"`` (a
+            PettingZoo ParallelEnv, built from its entry point; its data holds one episode per
+            agent per env episode, ``extra["agent"]`` the agent's index).
     """
 
     id: str
@@ -93,6 +98,15 @@ class EnvSpec:
     description: str = ""
     min_mode_share: float = 0.05
     paper: bool = False
+    api: str = "gymnasium"
+
+    def __post_init__(self) -> None:
+        if self.api not in ENV_APIS:
+            raise ValueError(f"env {self.id!r}: unknown api {self.api!r}; choose from {', '.join(ENV_APIS)}")
+
+    @property
+    def multi_agent(self) -> bool:
+        return self.api == "parallel"
 
     @property
     def n_modes(self) -> int:
@@ -122,6 +136,8 @@ class MethodSpec:
         extra_module: the module whose presence proves the extra is installed.
         install_hint: how to install the extra (shown when it is missing).
         hparams_file: the YAML of per-env hyperparameters (None: code defaults only).
+        added_params: hyperparameters added after records of the method existed -> the value that
+            reproduces the runs made before them (``bench.hparams.canonical``).
         reference: ``""`` for a method under evaluation; for a reference, what it marks on every
             table: ``"exact"`` (handed the labels), ``"ceiling"`` (trained on labels), ``"floor"``.
         description: one line for ``bench list``.
@@ -136,6 +152,7 @@ class MethodSpec:
     extra_module: str | None = None
     install_hint: str = ""
     hparams_file: str | None = None
+    added_params: dict[str, Any] = field(default_factory=dict)
     reference: str = ""
     description: str = ""
 

@@ -30,9 +30,12 @@ register(MethodSpec("supervised", "methods.supervised:SupervisedModes", train_la
                     description="reference ceiling: QDA or forest on labelled offline [o, a, o' - o]"))
 register(MethodSpec("random", "methods.reference:RandomModes", reference="floor",
                     description="reference: sticky random labels with the true mode count"))
-register(MethodSpec("hmm", "methods.hmm:HMMModes",
+# added_params: hyperparameters added after committed records of the method were made, with the
+# value those runs had (bench.hparams.canonical).
+register(MethodSpec("hmm", "methods.hmm:HMMModes", added_params={"decode": "viterbi"},
                     description="hmmlearn GaussianHMM on standardised [o, a, o' - o]"))
 register(MethodSpec("swmpo", "methods.swmpo:SWMPO", capabilities=("modes", "control"),
+                    added_params={"error_dims": None, "refine_assign": "error"},
                     description="SWMPO: soft modes, primitives, pruned FSM; control: MBPO in the FSM"))
 register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
                     description="Stable-Baselines3 SAC on the real env (model-free)"))

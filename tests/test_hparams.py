@@ -6,7 +6,16 @@ import pytest
 import yaml
 
 from bench import suite
-from bench.hparams import HParamError, method_class, parse_overrides, resolve, signature_defaults, split_overrides
+from bench.hparams import (
+    HParamError,
+    canonical,
+    method_class,
+    parse_overrides,
+    resolve,
+    run_params,
+    signature_defaults,
+    split_overrides,
+)
 from bench.specs import MethodSpec
 from bench.tune import SEARCH_SPACE, search_space
 
@@ -106,3 +115,27 @@ def test_method_specific_override_beats_bare_whatever_the_order(overrides):
 def test_override_of_a_method_not_in_the_run_is_an_error():
     with pytest.raises(HParamError, match="'slds' is not in this run"):
         split_overrides({"slds.x": 1}, ["hmm"])
+
+
+def test_added_params_at_their_earlier_value_are_not_recorded():
+    """swmpo's error_dims and refine_assign came after committed records: at the value those runs
+    had, a run does not record them (same run id as before); any other value is recorded."""
+    params = run_params("swmpo", "lidar-racing")
+    assert "error_dims" not in params and "refine_assign" not in params
+    tuned = run_params("swmpo", "lidar-racing", {"error_dims": "dynamics", "refine_assign": "likelihood"})
+    assert tuned["error_dims"] == [16, 17] and tuned["refine_assign"] == "likelihood"
+    assert canonical("hmm", {"decode": "viterbi", "k": 1}) == {"k": 1}
+    assert canonical("hmm", {"decode": "filter"}) == {"decode": "filter"}
+    assert canonical("no-such-method", {"decode": "viterbi"}) == {"decode": "viterbi"}
+
+
+def test_a_matrix_resumes_over_runs_recorded_before_a_param_was_added(tmp_path):
+    from bench.harness import make_specs, recorded_ok
+    from bench.records import RunRecord, append
+
+    (spec,) = make_specs(["hmm"], ["toy-switching"], [0], "smoke")
+    old = RunRecord(run_id="hmm-toy-switching-s0-old", method="hmm", env="toy-switching", seed=0, profile="smoke",
+                    status="ok", error=None, metrics={}, params={**spec.params, "decode": "viterbi"},
+                    protocol=spec.protocol, wall_time_s=1.0, started_at="", version="0", git_commit="x")
+    append(old, tmp_path)
+    assert spec.run_id in recorded_ok(tmp_path) and old.run_id in recorded_ok(tmp_path)

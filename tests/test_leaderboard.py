@@ -228,3 +228,14 @@ def test_aggregate_row_over_the_paper_envs(tmp_path):
     by_env_name = scores[:, np.argsort(PAPER_ENVS)]  # the matrix's columns are the envs in id order
     assert (row["levenshtein_accuracy_iqm"], row["levenshtein_accuracy_ci_low"],
             row["levenshtein_accuracy_ci_high"]) == pytest.approx(stats.stratified_bootstrap_ci(by_env_name, reps=1000))
+
+
+def test_records_before_and_after_an_added_param_share_a_row(tmp_path):
+    """hmm's decode was added with "viterbi", what earlier runs did: a record without it and one
+    with decode=viterbi are one configuration; decode=filter is another."""
+    lines = [_mode_record("hmm", 0, 0.5, params={"k": 1}),
+             _mode_record("hmm", 1, 0.7, params={"k": 1, "decode": "viterbi"}),
+             _mode_record("hmm", 2, 0.1, params={"k": 1, "decode": "filter"}, settings="decode=filter")]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path).set_index("settings")
+    assert board.loc["default", "n_seeds"] == 2 and board.loc["decode=filter", "n_seeds"] == 1

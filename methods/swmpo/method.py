@@ -12,6 +12,12 @@
        primitives' labelling to 94%; the rounds relabel without pruning because pruning inside
        the loop erased toy-switching's genuinely short visits and the loop then drifted (with
        pruning in the loop PointMass fell from 0.996 to 0.980, quick seeds 0-2).
+       ``refine_assign`` picks how a round relabels (choice, not in the paper): ``"error"`` (the
+       smallest error), ``"likelihood"`` (the highest Gaussian likelihood, each primitive with
+       its own noise variance, the median error on its current transitions: a noisy mode's
+       transitions no longer go to whichever cleaner primitive happens to be closer) or
+       ``"viterbi"`` (those likelihoods decoded per episode by a sticky chain whose switch rate
+       is the current labels').
     Stages 1-3 run ``n_restarts`` times from different seeds; the restart whose primitives
     explain the offline transitions best is kept (an unlabelled criterion: a partition that
     lumps two modes into one primitive leaves that primitive a large error).
@@ -98,6 +104,7 @@ class Synthesis:
     n_transitions: int
 
 
+REFINE_ASSIGN = ("error", "likelihood", "viterbi")
 CONTROL_PARAMS = ("resynthesis_every", *LOOP_DEFAULTS, *SAC_DEFAULTS)
 
 
@@ -117,6 +124,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
             offline transitions (each step draws ``batch_size`` rows per mode).
         refine_rounds, refine_epochs: hard-EM rounds after that, and the budget of each.
+        refine_assign: how each round (and the final offline labelling) assigns transitions to
+            primitives: ``"error"``, ``"likelihood"`` or ``"viterbi"`` (stage 3 above).
         min_steps, max_steps: every training budget is ``epochs * N / rows per step`` Adam
             steps clipped to [min_steps, max_steps], so fit time stays bounded on big datasets
             and tiny (smoke) datasets still get enough steps.
@@ -168,6 +177,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "primitive_epochs": "(0, inf)",
         "refine_rounds": "[0, inf)",
         "refine_epochs": "(0, inf)",
+        "refine_assign": set(REFINE_ASSIGN),
         "min_steps": "[1, inf)",
         "max_steps": "[1, inf)",
         "batch_size": "[1, inf)",
@@ -199,6 +209,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         primitive_epochs: float = 40.0,
         refine_rounds: int = 3,
         refine_epochs: float = 15.0,
+        refine_assign: str = "error",
         min_steps: int = 300,
         max_steps: int = 8000,
         batch_size: int = 256,
@@ -253,6 +264,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.primitive_epochs = primitive_epochs
         self.refine_rounds = refine_rounds
         self.refine_epochs = refine_epochs
+        self.refine_assign = refine_assign
         self.min_steps = min_steps
         self.max_steps = max_steps
         self.batch_size = batch_size
@@ -306,16 +318,28 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         dims = self.standardiser_.error_dims
         errors = transition_errors(net, x, y, dims=dims)
         for r in range(self.refine_rounds):
-            labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
+            labels = self._assign(errors, labels, k, off, y_id.shape[1])
             net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
                                    batch_size=self.batch_size, lr=self.lr, seed=seed + 1 + r, net=net)
             errors = transition_errors(net, x, y, dims=dims)
         if self.refine_rounds:
-            labels = label_by_primitives(errors, np.bincount(labels, minlength=k) > 0)
+            labels = self._assign(errors, labels, k, off, y_id.shape[1])
         present = np.bincount(labels, minlength=k) > 0
         errors = mask_errors(errors, present)  # a primitive without data never wins
         lap("primitives")
         return Structure(eq1, k, auto_scores, kmeans_labels, labels, net, errors)
+
+    def _assign(self, errors: np.ndarray, labels: np.ndarray, k: int, off: Transitions, n_dims: int) -> np.ndarray:
+        """A hard-EM round's new labels from the primitives' errors, by ``refine_assign``."""
+        present = np.bincount(labels, minlength=k) > 0
+        if self.refine_assign == "error":
+            return label_by_primitives(errors, present)
+        variances = state_variances(errors, labels, k)
+        if self.refine_assign == "likelihood":
+            return label_by_primitives(errors / variances + np.log(variances), present)
+        states, rate = list(np.flatnonzero(present)), switch_rate(off.split(labels))
+        return np.concatenate([decode_viterbi(e, states, variances, rate, n_dims, self.viterbi_temperature)
+                               for e in off.split(errors)])
 
     def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
         """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
