@@ -4,12 +4,17 @@ A dataset is one (env, variant, behaviour policy, episode count, episode length,
 Minari id encodes all of them, so a second request with the same key loads from disk. The
 per-step mode (and other int labels such as ``segment``) travel in the episode infos. Datasets
 live under ``$MODEBENCH_DATA`` (default ``~/.cache/modebench/datasets``).
+
+A parallel (multi-agent) env's dataset holds one Minari episode per agent per env episode
+(``bench.rollout``), with the agent's index in the ``agent`` info and one agent's spaces as the
+dataset's (the env is no gymnasium.Env, so Minari records no env spec).
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +22,7 @@ import numpy as np
 
 from bench import suite
 from bench.episode import Episode
-from bench.rollout import make_env, rollout
+from bench.rollout import make_env, n_agents, rollout
 
 DATA_ENV_VAR = "MODEBENCH_DATA"
 
@@ -56,12 +61,13 @@ class DataRequest:
 
 
 def _to_buffer(ep: Episode, index: int, seed: int):
+    """Episode ``index`` of the dataset, reset with ``seed``."""
     from minari.data_collector.episode_buffer import EpisodeBuffer
 
     infos = {"mode": ep.modes.astype(np.int64), **{k: v.astype(np.int64) for k, v in ep.extra.items()}}
     return EpisodeBuffer(
         id=index,
-        seed=seed + index,
+        seed=seed,
         observations=ep.observations,
         actions=ep.actions,
         rewards=list(ep.rewards),
@@ -103,20 +109,29 @@ def collect(request: DataRequest) -> list[Episode]:
     env = make_env(request.env, request.variant, request.episode_steps)
     if target.exists():  # a half-written dataset from an interrupted run
         shutil.rmtree(target)
+    agents = n_agents(env)  # env episode i gave Episodes i * agents .. (i + 1) * agents - 1
+    if suite.envs().spec(request.env).multi_agent:
+        agent = env.possible_agents[0]
+        spaces = {"observation_space": env.observation_space(agent), "action_space": env.action_space(agent)}
+    else:
+        spaces = {"env": env, "eval_env": env}
     try:
-        minari.create_dataset_from_buffers(
-            dataset_id=request.dataset_id,
-            buffer=[_to_buffer(ep, i, request.seed) for i, ep in enumerate(episodes)],
-            env=env,
-            eval_env=env,
-            algorithm_name=request.policy_name,
-            author="ModeBench",
-            author_email="modebench@localhost",
-            code_permalink="https://example.invalid/modebench",
-            description=f"ModeBench {request.env} variant {request.variant}, behaviour policy "
-            f"{request.policy_name}; info['mode'] is the ground-truth mode at every step",
-            data_format="hdf5",
-        )
+        with warnings.catch_warnings():
+            # Minari warns that a dataset without a gymnasium env has no env spec: so it is meant.
+            warnings.filterwarnings("ignore", message="`eval_env` is set to None", category=UserWarning)
+            warnings.filterwarnings("ignore", message="env_spec is None", category=UserWarning)
+            minari.create_dataset_from_buffers(
+                dataset_id=request.dataset_id,
+                buffer=[_to_buffer(ep, i, request.seed + i // agents) for i, ep in enumerate(episodes)],
+                **spaces,
+                algorithm_name=request.policy_name,
+                author="ModeBench",
+                author_email="modebench@localhost",
+                code_permalink="https://example.invalid/modebench",
+                description=f"ModeBench {request.env} variant {request.variant}, behaviour policy "
+                f"{request.policy_name}; info['mode'] is the ground-truth mode at every step",
+                data_format="hdf5",
+            )
     finally:
         env.close()
     (target / COMPLETE_MARKER).touch()

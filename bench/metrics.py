@@ -3,6 +3,22 @@
 Predicted labels are arbitrary ids, so they are first mapped to true labels with the Hungarian
 algorithm on the contingency matrix pooled over all test frames of a run (one mapping per run).
 Predicted labels left unmatched (more clusters than true modes) map to -1 and count as errors.
+
+A run reports two families (``score_episodes``), both under that one mapping:
+
+- per episode (``EPISODE_METRIC_KEYS``), the mean over test episodes of: Levenshtein accuracy of
+  the framewise and of the run-length-collapsed sequences, framewise accuracy, NMI, ARI and
+  weighted F1 (per-mode F1 averaged with the modes' frame counts as weights, scikit-learn's
+  ``f1_score(average="weighted")``), each on the matched labels;
+- pooled (``POOLED_METRIC_KEYS``, prefix ``pooled_``): accuracy, NMI, ARI and weighted F1 on all
+  test frames concatenated, the protocol of REDSDS (Ansari et al. 2021,
+  ``evaluate_segmentation``). Pooled NMI and ARI read the raw predicted labels as REDSDS does
+  (they need no matching; they equal the matched ones unless there are more predicted labels
+  than true modes, where matching merges the surplus into -1).
+
+The two differ when episodes differ in length or difficulty: a pooled score weights each frame
+equally, a per-episode mean each episode; and NMI/ARI of one short episode that stays in one mode
+say little (scikit-learn scores two constant labellings 1.0), while pooled they see every mode.
 """
 
 from __future__ import annotations
@@ -12,10 +28,13 @@ from collections.abc import Sequence
 import numpy as np
 from rapidfuzz.distance import Levenshtein
 from scipy.optimize import linear_sum_assignment
-from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
+from sklearn.metrics import adjusted_rand_score, f1_score, normalized_mutual_info_score
 
 UNMATCHED = -1
-METRIC_KEYS = ("levenshtein_accuracy", "segment_levenshtein_accuracy", "accuracy", "nmi", "ari")
+EPISODE_METRIC_KEYS = ("levenshtein_accuracy", "segment_levenshtein_accuracy", "accuracy", "nmi", "ari",
+                       "weighted_f1")
+POOLED_METRIC_KEYS = ("pooled_accuracy", "pooled_nmi", "pooled_ari", "pooled_weighted_f1")
+METRIC_KEYS = (*EPISODE_METRIC_KEYS, *POOLED_METRIC_KEYS)  # every modes run reports all of these
 
 
 def contingency(true: np.ndarray, pred: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -99,15 +118,48 @@ def ari(true: np.ndarray, pred: np.ndarray) -> float:
     return float(adjusted_rand_score(true, pred))
 
 
+def weighted_f1(true: np.ndarray, pred: np.ndarray) -> float:
+    """F1 of each true label, averaged with the labels' frame counts as weights, on (already
+    matched) label sequences (N,), (N,) -> float; scikit-learn's ``f1_score(average="weighted")``.
+    A true label never predicted scores 0; a predicted label that is no true label (``UNMATCHED``)
+    has no weight of its own but lowers the recall of the labels it took frames from."""
+    true, pred = np.asarray(true), np.asarray(pred)
+    if len(true) == 0:
+        return 1.0
+    return float(f1_score(true, pred, labels=np.unique(true), average="weighted", zero_division=0))
+
+
+def score_pooled(true: np.ndarray, pred: np.ndarray, matched: np.ndarray) -> dict[str, float]:
+    """The pooled metrics (``POOLED_METRIC_KEYS``) of all frames of a run.
+
+    Args:
+        true: (N,) int ground truth of every test frame, episodes concatenated.
+        pred: (N,) int raw predictions (for NMI and ARI, as REDSDS computes them).
+        matched: (N,) int predictions under the run's label mapping.
+    """
+    true, pred, matched = np.asarray(true), np.asarray(pred), np.asarray(matched)
+    # The raw partition under canonical ids: a matched label's true label, and for each unmatched
+    # one its own id above the true labels (by first appearance). NMI and ARI are those of the raw
+    # labels, but with no float rounding that depends on the ids a method happened to use.
+    partition = matched.copy()
+    surplus = matched == UNMATCHED
+    if surplus.any():
+        _, first, inverse = np.unique(pred[surplus], return_index=True, return_inverse=True)
+        partition[surplus] = int(max(true.max(), 0)) + 1 + np.argsort(np.argsort(first))[inverse.reshape(-1)]
+    return {"pooled_accuracy": accuracy(true, matched), "pooled_nmi": nmi(true, partition),
+            "pooled_ari": ari(true, partition), "pooled_weighted_f1": weighted_f1(true, matched)}
+
+
 def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray]) -> dict[str, float]:
     """A run's mode metrics: one label mapping pooled over all episodes, then the mean over
-    episodes of each metric.
+    episodes of each per-episode metric, and the pooled metrics of all frames (module docstring).
 
     Args:
         true: per-episode ground-truth label arrays, each (T_i,).
         pred: per-episode predicted label arrays, each (T_i,).
     Returns:
-        {metric: mean over episodes} for ``METRIC_KEYS``.
+        {metric: value} for ``METRIC_KEYS``: ``EPISODE_METRIC_KEYS`` as means over episodes,
+        ``POOLED_METRIC_KEYS`` over the pooled frames.
     """
     if len(true) != len(pred) or not true:
         raise ValueError("need the same, non-zero number of true and predicted episodes")
@@ -122,5 +174,7 @@ def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray]) -> di
         "accuracy": accuracy,
         "nmi": nmi,
         "ari": ari,
+        "weighted_f1": weighted_f1,
     }
-    return {name: float(np.mean([fn(t, m) for t, m in zip(true, matched)])) for name, fn in fns.items()}
+    scores = {name: float(np.mean([fn(t, m) for t, m in zip(true, matched)])) for name, fn in fns.items()}
+    return scores | score_pooled(np.concatenate(true), np.concatenate(pred), np.concatenate(matched))

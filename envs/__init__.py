@@ -14,9 +14,10 @@ ENVS: Registry[EnvSpec] = Registry("env")
 
 
 def register(spec: EnvSpec) -> EnvSpec:
-    """Register with the suite and, under the same entry point, with gymnasium."""
+    """Register with the suite and, under the same entry point, with gymnasium (not a parallel
+    env: PettingZoo has no registry; ``bench.rollout.make_env`` builds it from its entry point)."""
     ENVS.register(spec)
-    if spec.gym_id not in gymnasium.registry:
+    if not spec.multi_agent and spec.gym_id not in gymnasium.registry:
         default_steps = spec.profiles["quick"].episode_steps
         gymnasium.register(spec.gym_id, entry_point=spec.entry_point, max_episode_steps=default_steps)
     return spec
@@ -146,5 +147,78 @@ register(
         },
         description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit)",
         min_mode_share=0.03,  # obstacles are a few columns wide; the issue asks for >= 3% each
+    )
+)
+
+# -- synthetic switching systems from the literature (REDSDS, Ansari et al. 2021): no actions, no
+# control task (rl_steps 0). Quick: about REDSDS's scale per fit at a fraction of its data, so a
+# swmpo quick fit stays well under a minute on one core.
+register(
+    EnvSpec(
+        id="bouncing-ball",
+        gym_id="modebench/BouncingBall-v0",
+        entry_point="envs.bouncing_ball:BouncingBallEnv",
+        mode_names=("down", "up"),
+        offline_variants={"slow": {"speed_low": 0.0, "speed_high": 0.25},
+                          "fast": {"speed_low": 0.25, "speed_high": 0.5}},
+        active_variant=("active-redsds", {"speed_low": 0.0, "speed_high": 0.5}),
+        behaviour_policy="envs.bouncing_ball:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=3, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=300),
+            "quick": Budget(offline_episodes=60, active_episodes=5, test_episodes=30, episode_steps=100, n_seeds=5,
+                            fit_time_limit_s=600),
+            "paper": Budget(offline_episodes=1000, active_episodes=10, test_episodes=500, episode_steps=100,
+                            n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="REDSDS 1-D bouncing ball between 0 and 10; mode = direction of motion; no actions",
+    )
+)
+
+register(
+    EnvSpec(
+        id="three-mode",
+        gym_id="modebench/ThreeMode-v0",
+        entry_point="envs.three_mode:ThreeModeEnv",
+        mode_names=("mode-0", "mode-1", "mode-2"),
+        offline_variants={"cyclic": {"transitions": ((0.1, 0.8, 0.1), (0.1, 0.1, 0.8), (0.8, 0.1, 0.1))},
+                          "reverse": {"transitions": ((0.1, 0.1, 0.8), (0.8, 0.1, 0.1), (0.1, 0.8, 0.1))}},
+        active_variant=("active-redsds", {"transitions": ((0.1, 0.2, 0.7), (0.3, 0.5, 0.2), (0.3, 0.3, 0.4))}),
+        behaviour_policy="envs.three_mode:behaviour_policy",
+        profiles={
+            "smoke": Budget(offline_episodes=3, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=300),
+            "quick": Budget(offline_episodes=40, active_episodes=5, test_episodes=20, episode_steps=200, n_seeds=5,
+                            fit_time_limit_s=600),
+            "paper": Budget(offline_episodes=1000, active_episodes=10, test_episodes=500, episode_steps=200,
+                            n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="REDSDS 3-mode SLDS: 2-D latent, 1-D emission, explicit durations <= 20; no actions",
+    )
+)
+
+# -- multi-agent (a PettingZoo ParallelEnv): no gymnasium id, no control task (rl_steps 0). Each
+# agent's stream is one episode of the data, so a profile's episode counts are env episodes of 2
+# agents each: quick holds pointmass's quick number of agent episodes.
+register(
+    EnvSpec(
+        id="multi-pointmass",
+        gym_id="",
+        entry_point="envs.multi_pointmass:MultiPointMassEnv",
+        mode_names=("land", "water", "ice"),
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
+        active_variant=("active-1000", {"layout_seed": 1000}),
+        behaviour_policy="envs.multi_pointmass:behaviour_policy",
+        profiles={
+            # rslds's smoke fit took 144 s on a loaded 2-core machine (11-D latents): as lidar-racing's.
+            "smoke": Budget(offline_episodes=1, active_episodes=1, test_episodes=1, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=600),
+            "quick": Budget(offline_episodes=10, active_episodes=2, test_episodes=5, episode_steps=200, n_seeds=5,
+                            fit_time_limit_s=900),
+            "paper": Budget(offline_episodes=100, active_episodes=3, test_episodes=25, episode_steps=200,
+                            n_seeds=10, fit_time_limit_s=3600),
+        },
+        description="2 point masses on pointmass's land/water/ice maps; elastic collisions, wakes in water",
+        api="parallel",
     )
 )

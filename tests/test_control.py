@@ -22,10 +22,11 @@ from methods.swmpo.primitives import StackedMLP
 from methods.swmpo.trees import constant_tree
 
 CONTROL_METHODS = [m.id for m in suite.methods() if "control" in m.capabilities]
+CONTROL_ENVS = [s.id for s in suite.envs() if s.budget("smoke").rl_steps > 0]  # rl_steps 0: no control task
 
 
 @pytest.mark.parametrize("method", CONTROL_METHODS)
-@pytest.mark.parametrize("env", suite.envs().ids())
+@pytest.mark.parametrize("env", CONTROL_ENVS)
 def test_control_smoke_matrix(env, method, monkeypatch):
     steps = {"n": 0}
     real_step = StepCounter.step

@@ -16,6 +16,10 @@ from envs import ENVS
 
 SPECS = ENVS.list()
 ids = [s.id for s in SPECS]
+# A parallel (PettingZoo) env's API checks, mode labels, card task and rendering are tested in its
+# own file with pettingzoo.test (tests/test_env_multi_pointmass.py); the data tests below run on it.
+GYMNASIUM_SPECS = [pytest.param(s, marks=pytest.mark.skip(reason="parallel env: pettingzoo.test in its own file"))
+                   if s.multi_agent else s for s in SPECS]
 
 
 def _budget(spec):
@@ -37,7 +41,7 @@ def _active(env_id: str):
     return rollout(env_id, spec.active_variant[0], 10, steps, 99_000)
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=ids)
+@pytest.mark.parametrize("spec", GYMNASIUM_SPECS, ids=ids)
 def test_gymnasium_and_sb3_checkers(spec):
     env = make_env(spec.id, spec.active_variant[0]).unwrapped
     gym_check_env(env, skip_render_check=True)
@@ -45,7 +49,7 @@ def test_gymnasium_and_sb3_checkers(spec):
     env.close()
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=ids)
+@pytest.mark.parametrize("spec", GYMNASIUM_SPECS, ids=ids)
 def test_mode_in_info_every_step_and_deterministic(spec):
     def modes_and_obs(seed: int):
         env = make_env(spec.id, spec.active_variant[0], episode_steps=60)
@@ -185,11 +189,52 @@ def _bipedal_hardcore(env) -> tuple[list[Step], bool]:
     return steps, True
 
 
+def _no_task(env) -> tuple[list[Step], bool]:
+    """No actions and no task (bouncing-ball, three-mode): reward 0, never terminates."""
+    steps = []
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(150):
+            act = np.zeros(0, np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            steps.append((obs, act, nxt, r, term, 0.0, False))
+            obs = nxt
+    return steps, False
+
+
+def _cheetah_terrain(env) -> tuple[list[Step], bool]:
+    """Reward = the centre of mass's x velocity after the step (here the mass-weighted mean of the
+    bodies' velocities, from MuJoCo directly); never terminates. The gait on each surface."""
+    import mujoco
+
+    from envs.cheetah_terrain import gait_action
+
+    m, d = env.physics.model.ptr, env.physics.data.ptr
+    mass = m.body_mass.sum()
+    velocity = np.zeros(6)
+    steps = []
+    for surface in range(3):
+        a, b = next((a, b) for a, b, s in env.patches if s == surface and a >= 0)
+        obs, _ = env.reset(seed=0, options={"x": (a + b) / 2})
+        for t in range(40):
+            act = gait_action(t * env.dt).astype(np.float32)
+            nxt, r, term, _, _ = env.step(act)
+            vx = 0.0
+            for body in range(1, m.nbody):
+                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, velocity, 0)
+                vx += m.body_mass[body] * velocity[3]
+            steps.append((obs, act, nxt, r, term, vx / mass, False))
+            obs = nxt
+    assert max(s[5] for s in steps) > 0.5  # the cheetah does run forward
+    return steps, False
+
+
 CARD_TASKS = {"toy-switching": _toy_switching, "pointmass": _pointmass, "lidar-racing": _lidar_racing,
-              "salamander": _salamander, "bipedal-hardcore": _bipedal_hardcore}
+              "salamander": _salamander, "bipedal-hardcore": _bipedal_hardcore,
+              "bouncing-ball": _no_task, "three-mode": _no_task, "cheetah-terrain": _cheetah_terrain}
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=ids)
+@pytest.mark.parametrize("spec", GYMNASIUM_SPECS, ids=ids)
 def test_reward_and_termination_are_the_cards_task(spec):
     """Step's reward and termination, and the batched reward_fn/termination_fn the model-based
     methods plan with, equal the task the env's card defines, on states where the task
@@ -214,7 +259,7 @@ def test_reward_and_termination_are_the_cards_task(spec):
     env.close()
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=ids)
+@pytest.mark.parametrize("spec", GYMNASIUM_SPECS, ids=ids)
 def test_rgb_array_render_without_display(spec):
     env = make_env(spec.id, spec.active_variant[0], render_mode="rgb_array")
     env.reset(seed=0)
@@ -230,7 +275,19 @@ def test_behaviour_policy_visits_every_mode(spec):
     assert shares.min() >= spec.min_mode_share, dict(zip(spec.mode_names, shares.round(3)))
 
 
-@pytest.mark.parametrize("spec", SPECS, ids=ids)
+# REDSDS's systems (see their cards): three-mode's 1-D emission of a 2-D latent cannot tell the modes
+# apart in one transition (measured 0.73, majority share 0.46); a slow bouncing ball's direction is
+# lost in the noise (0.89 expected over its speeds; 0.94 on this test's data, 0.87 with bench
+# diagnose --profile quick). Methods have to filter over several steps.
+SINGLE_STEP_AMBIGUOUS = {"three-mode": "1-D emission of a 2-D latent: single transitions reach 0.73, not 0.9",
+                         "bouncing-ball": "slow balls: single transitions reach ~0.89 in expectation, not 0.9",
+                         # measured, and 0.96 with collisions off: tests/test_env_multi_pointmass.py
+                         "multi-pointmass": "collision impulses: single transitions reach 0.87, not 0.9"}
+
+
+@pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=SINGLE_STEP_AMBIGUOUS[s.id],
+                                                                           strict=False))
+                                  if s.id in SINGLE_STEP_AMBIGUOUS else s for s in SPECS], ids=ids)
 def test_modes_identifiable_from_single_transitions(spec):
     """A supervised classifier on [o, a, o' - o] from the offline variants labels the held-out
     active variant: >= 0.9 and well above the majority share."""
@@ -249,7 +306,10 @@ def test_modes_identifiable_from_single_transitions(spec):
 # under the whole hull, under the feet), 5x data, balanced samples and noisier or obstacle-heavy
 # behaviour did not bring every mode below 0.97. See the env's card.
 WEAK_DISTINCTNESS = {"bipedal-hardcore": "terrains differ only in observed geometry; own-mode forest errors are "
-                                         "0.8-1.3x the best other mode's, not < 0.7x"}
+                                         "0.8-1.3x the best other mode's, not < 0.7x",
+                     "three-mode": "the latent is unobserved: mode-0's own one-step error is 0.79x mode-1's",
+                     "multi-pointmass": "collision impulses: own-mode errors 0.63-0.70x the best other's (0.17-0.29x "
+                                        "with collisions off)"}
 
 
 @pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=WEAK_DISTINCTNESS[s.id], strict=False))

@@ -17,6 +17,7 @@ from bench import records, suite
 from bench.harness import make_specs, run_one
 from bench.hparams import HParamError, run_params
 from bench.metrics import METRIC_KEYS
+from bench.rollout import make_env, n_agents
 from bench.specs import MethodSpec
 from envs import ENVS
 from methods import METHODS
@@ -39,11 +40,15 @@ def test_smoke_matrix(env, method):
     # The run used the smoke profile's budget: every episode is the budget's length where the env
     # never terminates, and none is longer elsewhere.
     env_spec, budget = ENVS.spec(env), ENVS.spec(env).budget("smoke")
-    n_train = budget.offline_episodes * len(env_spec.offline_variants) + budget.active_episodes
+    made = make_env(env, env_spec.active_variant[0])
+    agents = n_agents(made)  # a parallel env's data holds one episode per agent
+    made.close()
+    n_train = (budget.offline_episodes * len(env_spec.offline_variants) + budget.active_episodes) * agents
+    n_test = budget.test_episodes * agents
     train, test = record.info["train_transitions"], record.info["test_transitions"]
     if env in NON_TERMINATING:
-        assert (train, test) == (n_train * budget.episode_steps, budget.test_episodes * budget.episode_steps)
-    assert 0 < train <= n_train * budget.episode_steps and 0 < test <= budget.test_episodes * budget.episode_steps
+        assert (train, test) == (n_train * budget.episode_steps, n_test * budget.episode_steps)
+    assert 0 < train <= n_train * budget.episode_steps and 0 < test <= n_test * budget.episode_steps
     assert json.loads(record.to_json())["params"] == json.loads(json.dumps(run_params(method, env)))
     # Times are parts of the wall time; memory is a Python process's (MiB, not KiB or bytes).
     assert record.metrics["fit_time_s"] + record.metrics["predict_time_s"] <= record.wall_time_s

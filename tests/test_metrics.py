@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -76,3 +78,109 @@ def test_apply_mapping_edge_cases():
 def test_score_episodes_rejects_mismatched_input(true, pred, message):
     with pytest.raises(ValueError, match=message):
         metrics.score_episodes(true, pred)
+
+
+# -- weighted F1 and the pooled (REDSDS) metrics ------------------------------------------------
+
+
+def test_weighted_f1_hand_computed():
+    # Per label: 0 has P 1, R 2/3, F1 0.8 (3 frames); 1 has P 2/3, R 1, F1 0.8 (2); 2 is exact (1).
+    true, pred = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 0, 1, 1, 1, 2])
+    assert metrics.weighted_f1(true, pred) == pytest.approx((3 * 0.8 + 2 * 0.8 + 1 * 1.0) / 6)
+    # Not accuracy: always predicting the majority label scores accuracy 0.8 but F1 4/5 * 8/9.
+    majority = np.array([0, 0, 0, 0, 1]), np.zeros(5, int)
+    assert metrics.accuracy(*majority) == pytest.approx(0.8)
+    assert metrics.weighted_f1(*majority) == pytest.approx(4 / 5 * 8 / 9)
+    assert metrics.weighted_f1(np.array([]), np.array([])) == 1.0
+
+
+def test_weighted_f1_after_matching_is_invariant_to_relabelling():
+    true, pred = np.array([0, 0, 0, 1, 1, 2]), np.array([0, 0, 1, 1, 1, 2])
+    renamed = np.array([7, 3, 5])[pred]
+    for p in (pred, renamed):
+        assert metrics.score_episodes([true], [p])["weighted_f1"] == pytest.approx(5 / 6)
+        assert metrics.score_episodes([true], [p])["pooled_weighted_f1"] == pytest.approx(5 / 6)
+
+
+def test_weighted_f1_unmatched_and_never_predicted_labels_without_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no UndefinedMetricWarning for 0/0 precision or recall
+        # 9 is left unmatched (-1): label 1 keeps P 1 but has R 2/3 -> F1 0.8; label 0 is exact.
+        scores = metrics.score_episodes([np.array([0, 0, 1, 1, 1])], [np.array([5, 5, 7, 7, 9])])
+        assert scores["weighted_f1"] == pytest.approx((2 * 1.0 + 3 * 0.8) / 5)
+        # Label 1 is never predicted: its F1 is 0; label 0 has P 3/4, R 1 -> F1 6/7.
+        assert metrics.weighted_f1(np.array([0, 0, 0, 1]), np.array([0, 0, 0, 0])) == pytest.approx(3 * 6 / 7 / 4)
+
+
+def test_weighted_f1_matches_sklearn_with_the_unmatched_label_included():
+    from sklearn.metrics import f1_score
+
+    rng = np.random.default_rng(1)
+    true = rng.integers(0, 3, 200)
+    pred = np.where(rng.random(200) < 0.7, true, rng.integers(-1, 3, 200))  # -1: unmatched frames
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # sklearn warns that label -1's recall is 0/0; its weight is 0
+        expected = f1_score(true, pred, average="weighted")  # REDSDS's call
+    assert metrics.weighted_f1(true, pred) == pytest.approx(expected)
+
+
+def test_pooled_metrics_hand_computed_and_differ_from_the_episode_means():
+    # Episode 1: 2 frames, both right; episode 2: 8 frames, 4 right (one mapping: identity).
+    true = [np.array([0, 1]), np.array([0, 0, 0, 0, 1, 1, 1, 1])]
+    pred = [np.array([0, 1]), np.array([0, 0, 1, 1, 1, 1, 0, 0])]
+    scores = metrics.score_episodes(true, pred)
+    assert scores["accuracy"] == pytest.approx((1.0 + 0.5) / 2)
+    assert scores["pooled_accuracy"] == pytest.approx(6 / 10)
+    pooled_t, pooled_p = np.concatenate(true), np.concatenate(pred)
+    # Pooled: 0 -> P 3/5, R 3/5; 1 -> P 3/5, R 3/5 (5 frames each), so weighted F1 = 0.6.
+    assert scores["pooled_weighted_f1"] == pytest.approx(0.6)
+    assert scores["weighted_f1"] == pytest.approx((1.0 + 0.5) / 2)
+    # Pooled NMI/ARI are those of the concatenated frames, not the mean of episodes' (1.0 and 0.0).
+    assert scores["pooled_nmi"] == pytest.approx(metrics.nmi(pooled_t, pooled_p))
+    assert scores["pooled_ari"] == pytest.approx(metrics.ari(pooled_t, pooled_p))
+    assert scores["nmi"] == pytest.approx((1.0 + metrics.nmi(true[1], pred[1])) / 2)
+    assert abs(scores["pooled_nmi"] - scores["nmi"]) > 0.1 and abs(scores["pooled_ari"] - scores["ari"]) > 0.1
+
+
+def test_pooled_scores_use_one_mapping_for_all_frames():
+    # Per episode, the best map would swap episode 2's labels; the run's one mapping does not.
+    true = [np.array([0, 0, 0, 0, 1, 1]), np.array([0, 0, 1, 1])]
+    pred = [np.array([0, 0, 0, 0, 1, 1]), np.array([1, 1, 0, 0])]
+    scores = metrics.score_episodes(true, pred)
+    assert scores["pooled_accuracy"] == pytest.approx(6 / 10) and scores["accuracy"] == pytest.approx(0.5)
+    assert scores["pooled_weighted_f1"] < 1.0 and scores["weighted_f1"] == pytest.approx(0.5)
+    # NMI and ARI need no mapping: episode 2 is a perfect relabelling on its own.
+    assert scores["nmi"] == pytest.approx(1.0) and scores["ari"] == pytest.approx(1.0)
+
+
+def test_pooled_nmi_and_ari_read_the_raw_labels_like_redsds():
+    # Four predicted clusters for two modes: matching merges the two surplus clusters (5, 7) into
+    # -1, which pooled NMI/ARI (computed on the raw labels, as REDSDS does) do not.
+    true = [np.array([0, 0, 0, 0, 1, 1, 1, 1])]
+    pred = [np.array([4, 4, 4, 5, 6, 6, 6, 7])]
+    merged = metrics.apply_mapping(pred[0], metrics.match_labels(true, pred))
+    assert merged.tolist() == [0, 0, 0, -1, 1, 1, 1, -1]
+    scores = metrics.score_episodes(true, pred)
+    assert scores["pooled_nmi"] == pytest.approx(metrics.nmi(true[0], pred[0]))
+    assert scores["pooled_ari"] == pytest.approx(metrics.ari(true[0], pred[0]))
+    assert scores["pooled_nmi"] != pytest.approx(metrics.nmi(true[0], merged))
+    assert scores["pooled_ari"] != pytest.approx(metrics.ari(true[0], merged))
+    assert scores["pooled_accuracy"] == pytest.approx(6 / 8) and scores["accuracy"] == pytest.approx(6 / 8)
+
+
+def test_a_renamed_truth_scores_exactly_one_pooled():
+    # Exactly, not approximately: the oracle's record must read 1.0 (tests/test_harness.py).
+    true = [np.array([2, 2, 0, 0, 1]), np.array([1, 1, 1, 0, 2, 2])]
+    for pred in (true, [np.array([9, 4, 6])[t] for t in true]):
+        scores = metrics.score_episodes(true, pred)
+        assert all(scores[k] == 1.0 for k in metrics.POOLED_METRIC_KEYS), scores
+
+
+def test_pooled_keys_are_reported_and_bounded():
+    rng = np.random.default_rng(0)
+    true = [rng.integers(0, 3, n) for n in (10, 50, 120)]
+    pred = [np.where(rng.random(len(t)) < 0.6, t, rng.integers(0, 4, len(t))) for t in true]
+    scores = metrics.score_episodes(true, pred)
+    assert set(scores) == set(metrics.METRIC_KEYS) == set(metrics.EPISODE_METRIC_KEYS) | set(metrics.POOLED_METRIC_KEYS)
+    assert all(0.0 <= scores[k] <= 1.0 for k in metrics.METRIC_KEYS if not k.endswith("ari"))
+    assert metrics.score_episodes(true, [np.array([3, 1, 0, 2])[p] for p in pred]) == pytest.approx(scores)

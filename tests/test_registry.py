@@ -40,10 +40,14 @@ def test_make_builds_from_entry_point():
 
 @pytest.mark.parametrize("spec", ENVS.list(), ids=lambda s: s.id)
 def test_env_spec_is_consistent_and_gymnasium_makes_it(spec):
-    assert spec.gym_id.startswith("modebench/")
     assert set(spec.profiles) == {"smoke", "quick", "paper"}
     assert spec.offline_variants and spec.active_variant[0] not in spec.offline_variants
-    env = gym.make(spec.gym_id, **spec.variant_kwargs(spec.active_variant[0]))
+    if spec.multi_agent:  # a PettingZoo ParallelEnv: no gymnasium id; built from its entry point
+        assert spec.gym_id == "" and spec.gym_id not in gym.registry
+        env = load_entry_point(spec.entry_point)(**spec.variant_kwargs(spec.active_variant[0]))
+    else:
+        assert spec.gym_id.startswith("modebench/")
+        env = gym.make(spec.gym_id, **spec.variant_kwargs(spec.active_variant[0]))
     assert tuple(env.unwrapped.mode_names) == spec.mode_names
     env.close()
 
@@ -60,7 +64,7 @@ def test_the_harness_reads_the_registries_the_packages_fill():
     for spec in ENVS:
         assert isinstance(load_entry_point(spec.entry_point), type), spec.id
         assert callable(load_entry_point(spec.behaviour_policy)), spec.id
-        assert gym.spec(spec.gym_id).entry_point == spec.entry_point, spec.id
+        assert spec.multi_agent or gym.spec(spec.gym_id).entry_point == spec.entry_point, spec.id
     for spec in METHODS:
         assert isinstance(load_entry_point(spec.entry_point), type), spec.id
         assert set(spec.capabilities) <= set(CAPABILITIES) and spec.capabilities, spec.id

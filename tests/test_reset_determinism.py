@@ -22,7 +22,8 @@ def _episode(env, seed: int, steps: int = 300) -> np.ndarray:
     return np.asarray(out)
 
 
-@pytest.mark.parametrize("env_id", suite.envs().ids())
+# A parallel env's reset determinism is tested in its own file (tests/test_env_multi_pointmass.py).
+@pytest.mark.parametrize("env_id", [s.id for s in suite.envs() if not s.multi_agent])
 def test_reset_with_a_seed_reproduces_a_fresh_instance(env_id):
     # bipedal-hardcore diverged at step 43-80 on seeds 2, 4, 5 and 7 of these before each reset
     # got a fresh Box2D world.

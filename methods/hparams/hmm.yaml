@@ -4,6 +4,10 @@ pointmass:
   # (quick, seeds 1-2: 0.41 / 0.39 levenshtein accuracy with all dims, 0.99 / 0.99 with the
   # velocities, the env's dynamics_dims).
   obs_dims: dynamics
+multi-pointmass:
+  # As pointmass, and the other agent's slots as well (quick, seed 0: 0.58 levenshtein accuracy
+  # with all dims, 0.99 with the agent's own velocity, the env's dynamics_dims).
+  obs_dims: dynamics
 search_space:  # bench tune (bench/tune.py); the same for every env
   covariance_type: {type: categorical, choices: [full, diag]}
   n_iter: {type: int, low: 20, high: 200, log: true}

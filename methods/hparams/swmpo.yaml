@@ -10,6 +10,12 @@ pointmass:
   # the held-out layout: 0.959 mean accuracy with all dims, 0.993 with the velocities, the env's
   # dynamics_dims).
   obs_dims: dynamics
+multi-pointmass:
+  # As pointmass; and the errors on the agent's own velocity only: the other agent's slots change
+  # with the other agent's mode (quick, seed 0: 0.48 levenshtein accuracy with all dims, 0.58 with
+  # obs_dims only, 0.92 with both on the env's dynamics_dims).
+  obs_dims: dynamics
+  error_dims: dynamics
 search_space:  # bench tune (bench/tune.py): only the paper's stages' knobs, so a tuned default stays the paper's algorithm
   z_dim: {type: int, low: 1, high: 4}
   beta: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
