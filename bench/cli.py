@@ -156,6 +156,10 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         print(f"{spec.id}: identifiability {ident['accuracy']:.3f} (forest {ident['forest']:.3f}, "
               f"qda {ident['qda']:.3f}; majority share {ident['majority_share']:.3f}; "
               f"{sum(len(e) for e in offline)} offline, {sum(len(e) for e in active)} active transitions)")
+        obs_only = diagnostics.observation_identifiability(offline, active)
+        kind = ("observational: the observation shows the mode, the dynamics need not differ"
+                if spec.observational_modes else "dynamic: each mode should have its own forward model")
+        print(f"  from o alone (forest): {obs_only:.3f}; modes declared {kind}")
         for m, row in diagnostics.distinctness(offline, active, dims).items():
             others = ", ".join(f"{spec.mode_names[k]} {v:.3f}" for k, v in row.items() if k != m)
             print(f"  {spec.mode_names[m]:<10} own model {row[m]:.3f}; others: {others}")

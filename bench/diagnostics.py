@@ -48,6 +48,19 @@ def identifiability(offline: Sequence[Episode], active: Sequence[Episode], seed:
     return {"accuracy": max(scores.values()), **scores, "majority_share": float(np.bincount(yt).max() / len(yt))}
 
 
+def observation_identifiability(offline: Sequence[Episode], active: Sequence[Episode],
+                                seed: int = 0) -> float:
+    """Random-forest mode accuracy on the active variant from o_t alone, no action and no change:
+    high where the modes are something the observation shows (``EnvSpec.observational_modes``)."""
+    def xy(episodes: Sequence[Episode]) -> tuple[np.ndarray, np.ndarray]:
+        return (np.concatenate([e.observations[:-1] for e in episodes]),
+                np.concatenate([e.transition_modes for e in episodes]))
+
+    (x, y), (xt, yt) = xy(offline), xy(active)
+    forest = mode_classifiers(seed)["forest"]
+    return float(np.mean(forest.fit(x, y).predict(xt) == yt))
+
+
 def distinctness(offline: Sequence[Episode], active: Sequence[Episode], dims: Sequence[int] | None = None,
                  seed: int = 0) -> dict[int, dict[int, float]]:
     """Per-mode forward models (forests from (o, a) to o' - o, standardised) trained on the offline

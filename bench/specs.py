@@ -82,6 +82,9 @@ class EnvSpec:
         description: one line for ``bench list``.
         min_mode_share: every mode's least share of offline behaviour-policy steps (tested).
         paper: one of the SWMPO paper's environments; the leaderboard aggregates a method over these.
+        observational_modes: the modes differ in what the observation shows, not in the dynamics
+            (o, a) -> o' (bipedal-hardcore's terrains: one rigid ground, different geometry). The
+            contract then asks that o alone identifies the mode instead of distinct forward models.
         api: ``"gymnasium"`` (a gymnasium.Env, registered with gymnasium) or ``"parallel"`` (a
             PettingZoo ParallelEnv, built from its entry point; its data holds one episode per
             agent per env episode, ``extra["agent"]`` the agent's index).
@@ -98,6 +101,7 @@ class EnvSpec:
     description: str = ""
     min_mode_share: float = 0.05
     paper: bool = False
+    observational_modes: bool = False
     api: str = "gymnasium"
 
     def __post_init__(self) -> None:

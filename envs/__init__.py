@@ -145,7 +145,9 @@ register(
                             fit_time_limit_s=3600,
                             rl_steps=200000, eval_every=10000, eval_episodes=10, rl_seeds=64),
         },
-        description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit)",
+        description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit), "
+                    "seen in the observation, not distinct in the dynamics",
+        observational_modes=True,  # the card: identifiable from o (0.96), one rigid ground of one friction
         min_mode_share=0.03,  # obstacles are a few columns wide; the issue asks for >= 3% each
     )
 )
@@ -220,5 +222,30 @@ register(
         },
         description="2 point masses on pointmass's land/water/ice maps; elastic collisions, wakes in water",
         api="parallel",
+    )
+)
+
+register(
+    EnvSpec(
+        id="cheetah-terrain",
+        gym_id="modebench/CheetahTerrain-v0",
+        entry_point="envs.cheetah_terrain:CheetahTerrainEnv",
+        mode_names=("ground", "ice", "mud"),
+        offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
+        active_variant=("active-100", {"layout_seed": 100}),
+        behaviour_policy="envs.cheetah_terrain:behaviour_policy",
+        profiles={
+            # rslds's smoke fit took 135 s beside other agents' jobs on 2 cores: as lidar-racing's.
+            "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
+                            fit_time_limit_s=600,
+                            rl_steps=300, eval_every=100, eval_episodes=2),
+            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
+                            fit_time_limit_s=600,
+                            rl_steps=12000, eval_every=2000, eval_episodes=3),
+            "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=500, n_seeds=10,
+                            fit_time_limit_s=3600,
+                            rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
+        },
+        description="dm_control cheetah running over ground, ice (low friction) and mud (drag) patches",
     )
 )

@@ -102,3 +102,12 @@ def test_run_leaderboard_show_end_to_end(tmp_path):
     assert show.returncode == 0, show.stderr
     shown = json.loads(show.stdout[: show.stdout.rindex("}") + 1])
     assert shown["run_id"] == oracle["run_id"] and shown["metrics"] == oracle["metrics"]
+
+
+def test_diagnose_reports_identifiability_distinctness_and_the_kind_of_modes(capsys):
+    from bench.cli import main
+
+    assert main(["diagnose", "--env", "toy-switching", "--profile", "smoke"]) == 0
+    out = capsys.readouterr().out
+    assert "toy-switching: identifiability" in out and "own model" in out
+    assert "from o alone (forest)" in out and "modes declared dynamic" in out

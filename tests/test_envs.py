@@ -305,15 +305,18 @@ def test_modes_identifiable_from_single_transitions(spec):
 # and 0.91, stairs 1.04 and 0.96, pit 1.26 and 1.00, where < 0.7 is asked. Other labels (terrain
 # under the whole hull, under the feet), 5x data, balanced samples and noisier or obstacle-heavy
 # behaviour did not bring every mode below 0.97. See the env's card.
-WEAK_DISTINCTNESS = {"bipedal-hardcore": "terrains differ only in observed geometry; own-mode forest errors are "
-                                         "0.8-1.3x the best other mode's, not < 0.7x",
-                     "three-mode": "the latent is unobserved: mode-0's own one-step error is 0.79x mode-1's",
+WEAK_DISTINCTNESS = {"three-mode": "the latent is unobserved: mode-0's own one-step error is 0.79x mode-1's",
                      "multi-pointmass": "collision impulses: own-mode errors 0.63-0.70x the best other's (0.17-0.29x "
                                         "with collisions off)"}
 
 
+DYNAMIC_SPECS = [s for s in SPECS if not s.observational_modes]
+OBSERVATIONAL_SPECS = [s for s in SPECS if s.observational_modes]
+
+
 @pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=WEAK_DISTINCTNESS[s.id], strict=False))
-                                  if s.id in WEAK_DISTINCTNESS else s for s in SPECS], ids=ids)
+                                  if s.id in WEAK_DISTINCTNESS else s for s in DYNAMIC_SPECS],
+                         ids=[s.id for s in DYNAMIC_SPECS])
 def test_modes_have_distinct_dynamics(spec):
     """Per-mode forward models predict their own mode's active-variant transitions with clearly
     lower error than every other mode's model."""
@@ -324,3 +327,14 @@ def test_modes_have_distinct_dynamics(spec):
     for m, row in errors.items():
         others = [e for k, e in row.items() if k != m]
         assert row[m] < 0.7 * min(others), (spec.mode_names[m], row)
+
+
+@pytest.mark.parametrize("spec", OBSERVATIONAL_SPECS, ids=lambda s: s.id)
+def test_observational_modes_are_identifiable_from_the_observation_alone(spec):
+    """An env whose modes differ in what the observation shows rather than in the dynamics (the
+    bipedal-hardcore terrains; the measured forward-model errors are in its card): a forest on o_t
+    alone labels the held-out active variant's transitions (>= 0.9, well above the majority)."""
+    acc = diagnostics.observation_identifiability(_offline(spec.id), _active(spec.id))
+    yt = np.concatenate([e.transition_modes for e in _active(spec.id)])
+    majority = np.bincount(yt).max() / len(yt)
+    assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), (acc, majority)
