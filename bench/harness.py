@@ -26,7 +26,7 @@ import numpy as np
 from bench import protocol, provenance, records, suite
 from bench.control import evaluate_control
 from bench.hparams import canonical, method_class, run_params, settings, split_overrides
-from bench.metrics import apply_mapping, match_labels, score_episodes
+from bench.metrics import apply_mapping, match_labels, score_episodes, score_groups
 from bench.records import RunRecord
 from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
 from bench.threads import single_threaded
@@ -178,6 +178,10 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dic
     predict_time = time.perf_counter() - t0
     truth = [ep.transition_modes for ep in test]
     metrics = score_episodes(truth, predictions)
+    if all("agent" in ep.extra for ep in test):  # a multi-agent env: each agent's stream scored too
+        agents = [int(ep.extra["agent"][0]) for ep in test]
+        for agent, scores in score_groups(truth, predictions, agents).items():
+            metrics.update({f"agent{agent}/{k}": v for k, v in scores.items()})
     metrics["fit_time_s"] = fit_time
     metrics["predict_time_s"] = predict_time
     # The first test episode's labels, predictions under the scorer's pooled label matching: the

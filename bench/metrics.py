@@ -150,13 +150,16 @@ def score_pooled(true: np.ndarray, pred: np.ndarray, matched: np.ndarray) -> dic
             "pooled_ari": ari(true, partition), "pooled_weighted_f1": weighted_f1(true, matched)}
 
 
-def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray]) -> dict[str, float]:
+def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray],
+                   mapping: dict[int, int] | None = None) -> dict[str, float]:
     """A run's mode metrics: one label mapping pooled over all episodes, then the mean over
     episodes of each per-episode metric, and the pooled metrics of all frames (module docstring).
 
     Args:
         true: per-episode ground-truth label arrays, each (T_i,).
         pred: per-episode predicted label arrays, each (T_i,).
+        mapping: the predicted -> true mapping to use (default: matched on these episodes), e.g.
+            the whole run's when scoring a subset of its episodes.
     Returns:
         {metric: value} for ``METRIC_KEYS``: ``EPISODE_METRIC_KEYS`` as means over episodes,
         ``POOLED_METRIC_KEYS`` over the pooled frames.
@@ -166,7 +169,7 @@ def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray]) -> di
     for t, p in zip(true, pred):
         if len(t) != len(p):
             raise ValueError(f"an episode has {len(t)} true labels but {len(p)} predictions")
-    mapping = match_labels(true, pred)
+    mapping = match_labels(true, pred) if mapping is None else mapping
     matched = [apply_mapping(p, mapping) for p in pred]
     fns = {
         "levenshtein_accuracy": levenshtein_accuracy,
@@ -178,3 +181,15 @@ def score_episodes(true: Sequence[np.ndarray], pred: Sequence[np.ndarray]) -> di
     }
     scores = {name: float(np.mean([fn(t, m) for t, m in zip(true, matched)])) for name, fn in fns.items()}
     return scores | score_pooled(np.concatenate(true), np.concatenate(pred), np.concatenate(matched))
+
+
+def score_groups(true: Sequence[np.ndarray], pred: Sequence[np.ndarray], groups: Sequence[int]) -> dict[int, dict]:
+    """Per-group metrics of a run (e.g. per agent of a multi-agent env: ``groups[i]`` is episode
+    i's agent), each under the run's one label mapping, so a group is scored with the labels the
+    method used for all of them."""
+    mapping = match_labels(true, pred)
+    out = {}
+    for g in sorted(set(int(v) for v in groups)):
+        idx = [i for i, v in enumerate(groups) if int(v) == g]
+        out[g] = score_episodes([true[i] for i in idx], [pred[i] for i in idx], mapping)
+    return out

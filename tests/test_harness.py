@@ -211,3 +211,15 @@ def test_missing_optional_extra_is_a_clear_error_before_anything_runs(monkeypatc
     with pytest.raises(RuntimeError, match="needs the optional 'ssm' extra.*no-build-isolation"):
         make_specs(["slds"], ["toy-switching"], [0], "smoke")
     make_specs(["hmm"], ["toy-switching"], [0], "smoke")  # methods without the extra are unaffected
+
+
+def test_a_multi_agent_run_reports_every_agent_and_the_pooled_metrics():
+    from bench.harness import make_specs, run_one
+
+    (spec,) = make_specs(["random"], ["multi-pointmass"], [0], "smoke")
+    record = run_one(spec)
+    assert record.status == "ok", record.error
+    for agent in (0, 1):
+        assert 0.0 <= record.metrics[f"agent{agent}/levenshtein_accuracy"] <= 1.0
+        assert f"agent{agent}/pooled_weighted_f1" in record.metrics
+    assert "pooled_accuracy" in record.metrics

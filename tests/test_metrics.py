@@ -184,3 +184,15 @@ def test_pooled_keys_are_reported_and_bounded():
     assert set(scores) == set(metrics.METRIC_KEYS) == set(metrics.EPISODE_METRIC_KEYS) | set(metrics.POOLED_METRIC_KEYS)
     assert all(0.0 <= scores[k] <= 1.0 for k in metrics.METRIC_KEYS if not k.endswith("ari"))
     assert metrics.score_episodes(true, [np.array([3, 1, 0, 2])[p] for p in pred]) == pytest.approx(scores)
+
+
+def test_per_group_scores_use_the_runs_one_mapping():
+    """Agent 1 alone would be matched 1 -> 0 (perfect), but the run's mapping (from both agents'
+    frames, dominated by agent 0) maps 1 -> 1, so agent 1 scores 0 under it."""
+    from bench.metrics import score_episodes, score_groups
+
+    true = [np.array([0, 0, 0, 0, 1, 1]), np.array([0, 0, 0])]
+    pred = [np.array([0, 0, 0, 0, 1, 1]), np.array([1, 1, 1])]
+    scores = score_groups(true, pred, [0, 1])
+    assert scores[0]["accuracy"] == 1.0 and scores[1]["accuracy"] == 0.0
+    assert score_episodes(true[1:], pred[1:])["accuracy"] == 1.0  # its own mapping would differ
