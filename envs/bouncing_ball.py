@@ -43,6 +43,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from envs._common import never_terminates, no_reward
+
 MODE_NAMES = ("down", "up")
 HEIGHT = 10
 NOISE = 0.1
@@ -90,15 +92,9 @@ class BouncingBallEnv(gym.Env):
         y = self._y + self.noise * self.np_random.standard_normal()
         return np.clip(np.array([y], dtype=np.float32), self.observation_space.low, self.observation_space.high)
 
-    @staticmethod
-    def reward_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched reward, (N, 1), (N, 0), (N, 1) -> (N,) zeros: there is no task."""
-        return np.zeros(len(next_obs), dtype=np.float64)
+    reward_fn = staticmethod(no_reward)
 
-    @staticmethod
-    def termination_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched termination, (N,) bool: never."""
-        return np.zeros(len(next_obs), dtype=bool)
+    termination_fn = staticmethod(never_terminates)
 
     def render(self):
         if self.render_mode != "rgb_array":

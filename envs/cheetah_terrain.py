@@ -84,6 +84,8 @@ from dm_control.mujoco import wrapper  # noqa: E402
 from dm_control.rl import control  # noqa: E402
 from dm_control.suite import cheetah  # noqa: E402
 
+from envs._common import never_terminates  # noqa: E402
+
 MODE_NAMES = ("ground", "ice", "mud")
 GROUND, ICE, MUD = 0, 1, 2
 FRICTION = (0.4, 0.005, 0.8)  # sliding friction per surface
@@ -247,10 +249,7 @@ class CheetahTerrainEnv(gym.Env):
         """Batched reward (N, 18), (N, 6), (N, 18) -> (N,): the speed entry after the step."""
         return np.asarray(next_obs, dtype=np.float32)[:, SPEED].astype(np.float64)
 
-    @staticmethod
-    def termination_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched termination, (N,) bool: this task never terminates."""
-        return np.zeros(len(next_obs), dtype=bool)
+    termination_fn = staticmethod(never_terminates)
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -51,6 +51,8 @@ import gymnasium as gym  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
+from envs._common import never_terminates  # noqa: E402
+
 MODE_NAMES = ("land", "water")
 LAND, WATER = 0, 1
 
@@ -334,10 +336,7 @@ class SalamanderEnv(gym.Env):
         """Batched reward (N, 35), (N, 12), (N, 35) -> (N,): centre-of-mass x velocity after the step."""
         return np.asarray(next_obs, dtype=np.float32)[:, VEL_SLICE][:, 0].astype(np.float64)
 
-    @staticmethod
-    def termination_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched termination, (N,) bool: this task never terminates."""
-        return np.zeros(len(next_obs), dtype=bool)
+    termination_fn = staticmethod(never_terminates)
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -49,6 +49,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from envs._common import never_terminates, no_reward
+
 MODE_NAMES = ("mode-0", "mode-1", "mode-2")
 K = 3
 X_DIM = 2
@@ -143,15 +145,9 @@ class ThreeModeEnv(gym.Env):
         self._y = s["C"][self._z] @ self._x + s["d"][self._z] + EMISSION_NOISE * self.np_random.standard_normal(1)
         return np.clip(self._y, -OBS_LIMIT, OBS_LIMIT).astype(np.float32)
 
-    @staticmethod
-    def reward_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched reward, (N, 1), (N, 0), (N, 1) -> (N,) zeros: there is no task."""
-        return np.zeros(len(next_obs), dtype=np.float64)
+    reward_fn = staticmethod(no_reward)
 
-    @staticmethod
-    def termination_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched termination, (N,) bool: never."""
-        return np.zeros(len(next_obs), dtype=bool)
+    termination_fn = staticmethod(never_terminates)
 
     def render(self):
         if self.render_mode != "rgb_array":

@@ -24,6 +24,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from envs._common import never_terminates
+
 MODE_NAMES = ("left", "right")
 
 
@@ -78,10 +80,7 @@ class ToySwitchingEnv(gym.Env):
         """Batched reward, (N, 2), (N, 1), (N, 2) -> (N,)."""
         return -np.linalg.norm(np.asarray(next_obs, dtype=np.float64), axis=-1)
 
-    @staticmethod
-    def termination_fn(obs: np.ndarray, action: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
-        """Batched termination, (N,) bool: this task never terminates."""
-        return np.zeros(len(next_obs), dtype=bool)
+    termination_fn = staticmethod(never_terminates)
 
     def render(self):
         if self.render_mode != "rgb_array":
