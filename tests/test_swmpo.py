@@ -362,3 +362,31 @@ def test_restarts_keep_the_one_whose_primitives_explain_best(toy_dataset, fitted
     # would make the choice empty), and all share the one standardiser of the offline data.
     assert errors[0] != pytest.approx(errors[1], rel=1e-6)
     assert std.to_dict() == fitted.fsm_.standardiser.to_dict()
+
+
+def test_refine_assign_rules():
+    """error: the smallest error; likelihood: each primitive's own noise level counts, so a noisy
+    primitive keeps a transition that a precise one explains only somewhat better in absolute
+    error; viterbi: those likelihoods decoded with persistence, so a one-step blip is smoothed."""
+    rng = np.random.default_rng(0)
+    labels = np.repeat([0, 1], 50)
+    errors = np.where(labels[:, None] == np.arange(2), 0.0, 5.0)  # each primitive explains its own half
+    errors[:50, 0] = rng.uniform(0.005, 0.015, 50)  # primitive 0: precise
+    errors[50:, 1] = rng.uniform(0.5, 1.5, 50)  # primitive 1: noisy
+    errors[75] = [0.5, 0.8]  # a noisy-mode transition closer to the precise primitive
+    off = Transitions.of([_episode_of_length(100)])
+    assign = {rule: SWMPO(refine_assign=rule)._assign(errors, labels, 2, off, 1) for rule in
+              ("error", "likelihood", "viterbi")}
+    assert assign["error"][75] == 0 and assign["likelihood"][75] == 1
+    blip = errors.copy()
+    blip[25] = [0.4, 0.45]  # within primitive 0's stretch; alone the likelihood prefers 1
+    assert SWMPO(refine_assign="likelihood")._assign(blip, labels, 2, off, 1)[25] == 1
+    assert SWMPO(refine_assign="viterbi")._assign(blip, labels, 2, off, 1)[25] == 0
+    assert np.array_equal(assign["viterbi"], labels)
+
+
+def _episode_of_length(n: int):
+    from bench.episode import Episode
+
+    return Episode.from_arrays(np.zeros((n + 1, 1)), np.zeros((n, 1)), np.zeros(n), np.zeros(n, bool),
+                               np.zeros(n, bool), None)

@@ -146,6 +146,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             change of every dim, so the FSM stays a full world model. ``"dynamics"``: the env's
             ``dynamics_dims`` (choice, not in the paper; lidar-racing's LiDAR ranges change with
             the track's geometry, which no input carries, and swamped the speed and yaw entries).
+            On lidar-racing it pays only with ``obs_dims="dynamics"`` too: with the LiDAR ranges
+            as inputs a primitive can tell where on the track it is and fit two surfaces at once
+            (gravel with part of mud, offline partition ~0.65 whatever ``refine_assign``); reading
+            speed, yaw rate and actions only, dev seeds 1000/1001 reach 0.983/0.982 test accuracy.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
