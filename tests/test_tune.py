@@ -79,3 +79,13 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
     again = yaml.safe_load(hmm_yaml.read_text())
     assert hmm_yaml.read_text().count("bench tune:") == 1 and again["toy-switching"]["n_iter"] == 33
     assert again["pointmass"] == yaml.safe_load(before)["pointmass"]
+
+
+def test_cli_tune_reports_the_best_and_no_write_leaves_the_yaml(tmp_path, hmm_yaml, capsys):
+    before = hmm_yaml.read_text()
+    assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--profile", "smoke",
+                 "--seed", "1000", "--no-write", "--studies", str(tmp_path / "s"),
+                 "--results", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert "hmm toy-switching trial 0" in out and "best levenshtein_accuracy" in out and "not written" in out
+    assert hmm_yaml.read_text() == before and (tmp_path / "s" / "hmm-toy-switching-smoke.journal").exists()
