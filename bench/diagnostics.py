@@ -78,11 +78,14 @@ def distinctness(offline: Sequence[Episode], active: Sequence[Episode], dims: Se
     inputs, targets = x[:, :-obs_dim], x[:, -obs_dim:][:, dims]
     test_inputs, test_targets = xt[:, :-obs_dim], xt[:, -obs_dim:][:, dims]
     scale = targets.std(0) + 1e-8
+    targets, test_targets = targets / scale, test_targets / scale
+    if targets.shape[1] == 1:  # one dim (a 1-D env): scikit-learn wants a 1-D target
+        targets, test_targets = targets[:, 0], test_targets[:, 0]
     models = {int(m): RandomForestRegressor(n_estimators=30, min_samples_leaf=3, n_jobs=1, random_state=seed)
-              .fit(inputs[y == m], targets[y == m] / scale) for m in np.unique(y)}
+              .fit(inputs[y == m], targets[y == m]) for m in np.unique(y)}
     out = {}
     for m in np.unique(yt):
         sel = yt == m
-        out[int(m)] = {k: float(np.mean((mod.predict(test_inputs[sel]) - test_targets[sel] / scale) ** 2))
+        out[int(m)] = {k: float(np.mean((mod.predict(test_inputs[sel]) - test_targets[sel]) ** 2))
                        for k, mod in models.items()}
     return out
