@@ -42,7 +42,7 @@ def test_report_is_written_with_its_figures_and_is_deterministic(written):
         assert f"\n{heading}\n" in f"\n{text}", heading
     links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
     assert len(links) == 7 and all((first.parent / link).stat().st_size > 5_000 for link in links)
-    assert "| pointmass | hmm | quick | decode=filter | 1 |" in text  # a configuration has its own row
+    assert "| pointmass | hmm | quick | decode=filter |  | 1 | 0 |" in text  # a configuration has its own row
     assert "`random-pointmass-s7-defaul` | ValueError: boom |" in text
     assert "- `abc123`: 33" in text and "| numpy | 2.4.6 (33) |" in text
     assert "| pointmass | oracle | modes | quick | 0-2 | 3 | 0 | 33.0 s |" in text
