@@ -135,7 +135,6 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
     failed = failed[failed["_merge"] == "left_only"].groupby(GROUP).size().rename("n_failed").reset_index()
     out = out.merge(failed, on=GROUP, how="outer")
     out["n_seeds"] = out["n_seeds"].fillna(0).astype(int)
-    out["n_failed"] = out["n_failed"].fillna(0).astype(int)
     if len(frame):
         out = pd.concat([out, aggregate(frame, board)], ignore_index=True)
     out["n_failed"] = out["n_failed"].fillna(0).astype(int)
