@@ -385,6 +385,25 @@ def test_refine_assign_rules():
     assert np.array_equal(assign["viterbi"], labels)
 
 
+def test_a_given_switch_rate_makes_the_viterbi_refinement_keep_long_segments():
+    """Labels that alternate every 3 steps estimate a high switch rate, so the viterbi round
+    follows the errors' alternation; a given low rate (a prior on mode length) overrides the
+    estimate and keeps the stretch each primitive explains better on average."""
+    rng = np.random.default_rng(1)
+    mode = np.repeat([0, 1], 60)
+    phase = (np.arange(120) // 3) % 2  # the current labels: a split by phase, not by mode
+    errors = np.where(phase[:, None] == np.arange(2), 0.8, 1.2) + rng.uniform(0, 0.05, (120, 2))
+    errors[mode == 0, 0] -= 0.3  # primitive 0 explains the first mode a little better
+    errors[mode == 1, 1] -= 0.3
+    off = Transitions.of([_episode_of_length(120)])
+    estimated = SWMPO(refine_assign="viterbi")._assign(errors, phase, 2, off, 20)
+    fixed = SWMPO(refine_assign="viterbi", switch_rate=1e-3)._assign(errors, phase, 2, off, 20)
+    assert np.sum(estimated[1:] != estimated[:-1]) > 10
+    assert np.sum(fixed[1:] != fixed[:-1]) == 1 and np.mean(fixed == mode) > 0.95
+    assert SWMPO(switch_rate=0.02)._switch_rate([phase]) == 0.02
+    assert SWMPO()._switch_rate([phase]) == pytest.approx(39 / 119)
+
+
 def _episode_of_length(n: int):
     from bench.episode import Episode
 

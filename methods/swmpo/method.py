@@ -17,7 +17,7 @@
        its own noise variance, the median error on its current transitions: a noisy mode's
        transitions no longer go to whichever cleaner primitive happens to be closer) or
        ``"viterbi"`` (those likelihoods decoded per episode by a sticky chain whose switch rate
-       is the current labels').
+       is the current labels', or ``switch_rate`` where given).
     Stages 1-3 run ``n_restarts`` times from different seeds; the restart whose primitives
     explain the offline transitions best is kept (an unlabelled criterion: a partition that
     lumps two modes into one primitive leaves that primitive a large error).
@@ -150,6 +150,13 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             as inputs a primitive can tell where on the track it is and fit two surfaces at once
             (gravel with part of mud, offline partition ~0.65 whatever ``refine_assign``); reading
             speed, yaw rate and actions only, dev seeds 1000/1001 reach 0.983/0.982 test accuracy.
+        switch_rate: the per-step switch probability of the sticky chain that ``refine_assign=
+            "viterbi"`` and ``decode="viterbi"`` read; None: estimated from the current labels (the
+            refinement) and from the synthesis labels (decoding). A prior on how long modes last
+            (choice, not in the paper). On salamander the partition SWMPO finds switches every
+            ~4.5 steps (rate 0.21-0.23, quick seeds 7-9), a split by gait phase that explains the
+            transitions as well as the medium does (mean best-primitive error 0.075-0.087 vs 0.090
+            for primitives trained on the true modes, dev seed 1000); an estimated rate keeps it.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
@@ -196,6 +203,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "decode": set(DECODERS),
         "viterbi_temperature": "(0, inf)",
         "n_restarts": "[1, inf)",
+        "switch_rate": (None, "(0, 0.5]"),
         "resynthesis_every": "[0, inf)",
     }
 
@@ -231,6 +239,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         decode: str = "viterbi",
         viterbi_temperature: float = 0.5,
         n_restarts: int = 3,
+        switch_rate: float | None = None,
         resynthesis_every: int = 1000,
         model_update_every: int = LOOP_DEFAULTS["model_update_every"],
         rollout_batch_size: int = LOOP_DEFAULTS["rollout_batch_size"],
@@ -252,6 +261,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                                sac_learning_starts, sac_ent_coef, gradient_steps, seed)
         self.resynthesis_every = resynthesis_every
         self.n_restarts = n_restarts
+        self.switch_rate = switch_rate
         self.obs_dims = obs_dims
         self.error_dims = error_dims
         self.decode = decode
@@ -341,9 +351,13 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         variances = state_variances(errors, labels, k)
         if self.refine_assign == "likelihood":
             return label_by_primitives(errors / variances + np.log(variances), present)
-        states, rate = list(np.flatnonzero(present)), switch_rate(off.split(labels))
+        states, rate = list(np.flatnonzero(present)), self._switch_rate(off.split(labels))
         return np.concatenate([decode_viterbi(e, states, variances, rate, n_dims, self.viterbi_temperature)
                                for e in off.split(errors)])
+
+    def _switch_rate(self, labels: list[np.ndarray]) -> float:
+        """The sticky chain's switch probability: ``switch_rate`` if given, else the labels' own."""
+        return float(self.switch_rate) if self.switch_rate is not None else switch_rate(labels)
 
     def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
         """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
@@ -411,7 +425,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                               "active": {"synthesis": np.concatenate(synthesis.labels)}}
         # What the decoders read (``decoding`` module).
         self.state_variances_ = state_variances(errors, pruned, k)
-        self.switch_rate_ = switch_rate(synthesis.labels)
+        self.switch_rate_ = self._switch_rate(synthesis.labels)
         self.fit_times_ = times
         self.error_matrix_ = emat
         eq1 = best.eq1
