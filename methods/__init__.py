@@ -35,7 +35,8 @@ register(MethodSpec("random", "methods.reference:RandomModes", reference="floor"
 register(MethodSpec("hmm", "methods.hmm:HMMModes", added_params={"decode": "viterbi"},
                     description="hmmlearn GaussianHMM on standardised [o, a, o' - o]"))
 register(MethodSpec("swmpo", "methods.swmpo:SWMPO", capabilities=("modes", "control"),
-                    added_params={"error_dims": None, "refine_assign": "error", "switch_rate": None},
+                    added_params={"error_dims": None, "refine_assign": "error", "switch_rate": None,
+                                  "synthesis_data": "active"},
                     description="SWMPO: soft modes, primitives, pruned FSM; control: MBPO in the FSM"))
 register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
                     description="Stable-Baselines3 SAC on the real env (model-free)"))

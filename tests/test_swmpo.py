@@ -10,7 +10,7 @@ import pytest
 import torch
 from sklearn.tree import DecisionTreeClassifier
 
-from bench.episode import ModeDataset
+from bench.episode import Episode, ModeDataset
 from bench.metrics import apply_mapping, match_labels
 from bench.rollout import rollout
 from methods.swmpo import SWMPO, format_fsm, to_dot
@@ -404,8 +404,27 @@ def test_a_given_switch_rate_makes_the_viterbi_refinement_keep_long_segments():
     assert SWMPO()._switch_rate([phase]) == pytest.approx(39 / 119)
 
 
-def _episode_of_length(n: int):
-    from bench.episode import Episode
+def test_synthesis_on_all_data_keeps_a_mode_the_active_budget_never_visits(toy_dataset, toy_offline, toy_test):
+    """An active budget inside one mode gives the paper's synthesis one FSM state, so the other
+    mode cannot be labelled; ``synthesis_data="all"`` synthesises from the offline episodes too."""
+    ep = toy_offline[0]
+    cuts = [0, *(np.flatnonzero(np.diff(ep.transition_modes)) + 1), len(ep)]
+    start, stop = max(zip(cuts[:-1], cuts[1:]), key=lambda seg: seg[1] - seg[0])  # the longest visit
+    assert stop - start >= 20
+    one_mode = Episode.from_arrays(ep.observations[start:stop + 1], ep.actions[start:stop], ep.rewards[start:stop],
+                                   ep.terminations[start:stop], ep.truncations[start:stop], None)
+    data = ModeDataset(offline=toy_dataset.offline, active=[one_mode], n_modes=2, env_id="toy-switching")
+    paper = SWMPO(seed=0, **TINY).fit(data)
+    everything = SWMPO(seed=0, synthesis_data="all", **TINY).fit(data)
+    assert len(paper.fsm_.states) == 1 and len(everything.fsm_.states) == 2
+    acc = {name: np.mean([matched_accuracy(e.transition_modes, m.predict_modes(e.without_labels())) for e in toy_test])
+           for name, m in (("paper", paper), ("all", everything))}
+    assert acc["all"] > 0.95 > acc["paper"]
+    stages = everything.stage_labels()
+    assert len(stages["offline"]["synthesis"]) == sum(len(e) for e in toy_dataset.offline)
+    assert len(stages["active"]["synthesis"]) == len(one_mode)
 
+
+def _episode_of_length(n: int):
     return Episode.from_arrays(np.zeros((n + 1, 1)), np.zeros((n, 1)), np.zeros(n), np.zeros(n, bool),
                                np.zeros(n, bool), None)

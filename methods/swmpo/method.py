@@ -28,7 +28,11 @@
        pruned offline partition, reported in ``run_info``.
     5. ``synthesis``: on ``dataset.active`` (the protocol's unlabelled active-variant budget; the
        offline episodes if it is empty), best-primitive labels, pruned, become the FSM's states
-       and the targets of its predicate trees.
+       and the targets of its predicate trees. ``synthesis_data="all"`` (choice, not in the
+       paper) synthesises from the offline and active episodes together, so every primitive the
+       offline data supports is a state even where the small active budget never visits its mode
+       (lidar-racing quick seed 0: no gravel in the 600 active transitions, 789 in the test
+       episodes, and test accuracy 0.715 after 0.977 on the active budget).
 
 ``predict_modes(episode)`` labels a whole recorded episode with the fitted FSM, by ``decode``
 (``decoding`` module: ``"viterbi"`` by default, ``"segment"``, or ``"track"``, the causal run).
@@ -157,6 +161,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             ~4.5 steps (rate 0.21-0.23, quick seeds 7-9), a split by gait phase that explains the
             transitions as well as the medium does (mean best-primitive error 0.075-0.087 vs 0.090
             for primitives trained on the true modes, dev seed 1000); an estimated rate keeps it.
+        synthesis_data: the episodes stage 5 reads: ``"active"`` (the paper's) or ``"all"`` (the
+            offline and active episodes; stage 5 above). Control re-syntheses add to the same.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
@@ -204,6 +210,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "viterbi_temperature": "(0, inf)",
         "n_restarts": "[1, inf)",
         "switch_rate": (None, "(0, 0.5]"),
+        "synthesis_data": {"active", "all"},
         "resynthesis_every": "[0, inf)",
     }
 
@@ -240,6 +247,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         viterbi_temperature: float = 0.5,
         n_restarts: int = 3,
         switch_rate: float | None = None,
+        synthesis_data: str = "active",
         resynthesis_every: int = 1000,
         model_update_every: int = LOOP_DEFAULTS["model_update_every"],
         rollout_batch_size: int = LOOP_DEFAULTS["rollout_batch_size"],
@@ -262,6 +270,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.resynthesis_every = resynthesis_every
         self.n_restarts = n_restarts
         self.switch_rate = switch_rate
+        self.synthesis_data = synthesis_data
         self.obs_dims = obs_dims
         self.error_dims = error_dims
         self.decode = decode
@@ -359,6 +368,12 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         """The sticky chain's switch probability: ``switch_rate`` if given, else the labels' own."""
         return float(self.switch_rate) if self.switch_rate is not None else switch_rate(labels)
 
+    def _synthesis_episodes(self, dataset: ModeDataset) -> list[Episode]:
+        """Stage 5's episodes by ``synthesis_data`` (the offline ones if the active budget is empty)."""
+        if self.synthesis_data == "all":
+            return list(dataset.offline) + list(dataset.active)
+        return list(dataset.active or dataset.offline)
+
     def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
         """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
         become the FSM's states and the targets of its predicate trees."""
@@ -417,12 +432,17 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         # 5. synthesis on the active budget (the offline episodes if it is empty)
         self.n_modes_, self.eps_, self.present_ = k, eps, present
         self.primitives_ = best.net
-        synthesis = self.synthesise(dataset.active or dataset.offline)
+        synthesis = self.synthesise(self._synthesis_episodes(dataset))
         self.fsm_ = synthesis.fsm
         lap("synthesis")
 
         self.stage_labels_ = {"offline": {"kmeans": best.kmeans_labels, "refined": labels, "pruned": pruned},
-                              "active": {"synthesis": np.concatenate(synthesis.labels)}}
+                              "active": {}}
+        n_off = len(dataset.offline) if self.synthesis_data == "all" else 0  # "all": offline episodes first
+        if n_off:
+            self.stage_labels_["offline"]["synthesis"] = np.concatenate(synthesis.labels[:n_off])
+        if synthesis.labels[n_off:]:
+            self.stage_labels_["active"]["synthesis"] = np.concatenate(synthesis.labels[n_off:])
         # What the decoders read (``decoding`` module).
         self.state_variances_ = state_variances(errors, pruned, k)
         self.switch_rate_ = self._switch_rate(synthesis.labels)
@@ -441,14 +461,15 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                             "primitives": self._steps(self.primitive_epochs, len(off), k),
                             "refine_per_round": self._steps(self.refine_epochs, len(off), k)},
             "n_active_episodes": len(dataset.active),
-            "n_active_transitions": synthesis.n_transitions,
+            "n_active_transitions": sum(len(ep) for ep in dataset.active),
+            "n_synthesis_transitions": synthesis.n_transitions,
             "eq1": {"initial_mse": eq1.initial_mse, "final_mse": eq1.final_mse, "prior_mse": eq1.prior_mse},
             "kmeans_sizes": np.bincount(best.kmeans_labels, minlength=k).tolist(),
             "mode_sizes": np.bincount(pruned, minlength=k).tolist(),
             "kmeans_agreement_with_final": float(np.mean(best.kmeans_labels == pruned)),
             "primitive_errors": [None if np.isnan(v) else float(v) for v in np.diag(emat)],
             "error_matrix": [[None if np.isnan(v) else float(v) for v in row] for row in emat],
-            "active_mode_sizes": np.bincount(np.concatenate(synthesis.labels), minlength=k).tolist(),
+            "synthesis_mode_sizes": np.bincount(np.concatenate(synthesis.labels), minlength=k).tolist(),
             "state_variances": self.state_variances_.tolist(),
             "switch_rate": self.switch_rate_,
         }
@@ -479,7 +500,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
     def _init_world_model(self, dataset: ModeDataset, env: Any) -> FSMWorldModel:
         """The FSM of the modes stages, fitted on the offline data only."""
         self.fit(dataset)
-        self.synthesis_base_ = list(dataset.active)
+        self.synthesis_base_ = list(dataset.active) if self.synthesis_data == "active" else \
+            list(dataset.offline) + list(dataset.active)
         self.resyntheses_: list[dict[str, Any]] = []
         return FSMWorldModel(self.fsm_)
 
