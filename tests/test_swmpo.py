@@ -425,6 +425,21 @@ def test_synthesis_on_all_data_keeps_a_mode_the_active_budget_never_visits(toy_d
     assert len(stages["active"]["synthesis"]) == len(one_mode)
 
 
+def test_window_mean_averages_within_each_episode_only():
+    """Each row becomes the mean of the last W rows of its own episode (fewer at the start); a
+    periodic component of period W averages out, a persistent offset stays."""
+    from methods.swmpo.mode_inference import window_mean
+
+    rows = np.arange(10, dtype=np.float32)[:, None]
+    assert window_mean(rows, np.array([0, 4, 10]), 3).ravel().tolist() == [0, 0.5, 1, 2, 4, 4.5, 5, 6, 7, 8]
+    assert window_mean(rows, np.array([0, 10]), 1) is rows
+    t = np.arange(200)
+    mode = (t >= 100).astype(np.float32)
+    feats = np.stack([np.sin(2 * np.pi * t / 10) + mode], axis=1).astype(np.float32)
+    smooth = window_mean(feats, np.array([0, 200]), 10).ravel()
+    assert np.allclose(smooth[10:100], 0, atol=1e-5) and np.allclose(smooth[110:], 1, atol=1e-5)
+
+
 def _episode_of_length(n: int):
     return Episode.from_arrays(np.zeros((n + 1, 1)), np.zeros((n, 1)), np.zeros(n), np.zeros(n, bool),
                                np.zeros(n, bool), None)

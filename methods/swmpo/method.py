@@ -60,7 +60,8 @@ from methods.swmpo.control import FSMWorldModel
 from methods.swmpo.decoding import DECODERS, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser
 from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
-from methods.swmpo.mode_inference import ModeInferenceResult, encoder_inputs, soft_modes, train_mode_inference
+from methods.swmpo.mode_inference import (ModeInferenceResult, encoder_inputs, soft_modes, train_mode_inference,
+                                          window_mean)
 from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
@@ -124,6 +125,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eq1_predictor: ``"linear"`` (z-conditioned affine) or ``"mlp"``.
         beta: weight of the KL regulariser on z (standardised-MSE units).
         eq1_epochs: Eq. 1 budget in passes over the offline transition pairs.
+        eq1_window: the encoder reads the mean of its input rows over this many transitions
+            ending at t - 1 (1: the paper's one transition; choice, ``mode_inference`` module). On
+            salamander the partition SWMPO finds switches every ~4.5 steps, half the 8-10 step
+            gait cycle (2-2.5 Hz at dt 0.05 s): it splits the cycle's phases, not the media.
         primitive_width, primitive_depth: hidden width / layers of each primitive.
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
             offline transitions (each step draws ``batch_size`` rows per mode).
@@ -189,6 +194,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "eq1_predictor": {"linear", "mlp"},
         "beta": "[0, inf)",
         "eq1_epochs": "(0, inf)",
+        "eq1_window": "[1, inf)",
         "primitive_width": "[1, inf)",
         "primitive_depth": "[0, inf)",
         "primitive_epochs": "(0, inf)",
@@ -223,6 +229,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eq1_predictor: str = "linear",
         beta: float = 1e-3,
         eq1_epochs: float = 60.0,
+        eq1_window: int = 1,
         primitive_width: int = 128,
         primitive_depth: int = 2,
         primitive_epochs: float = 40.0,
@@ -282,6 +289,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.eq1_predictor = eq1_predictor
         self.beta = beta
         self.eq1_epochs = eq1_epochs
+        self.eq1_window = eq1_window
         self.primitive_width = primitive_width
         self.primitive_depth = primitive_depth
         self.primitive_epochs = primitive_epochs
@@ -411,7 +419,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.standardiser_ = std
         x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
         y_id = std.error_part(y)  # what identifies the mode (Eq. 1's input and target)
-        enc = encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y_id)
+        enc = window_mean(encoder_inputs(std.obs_inputs(off.obs), std.act.transform(off.act), y_id), off.starts,
+                          int(self.eq1_window))
         pairs = off.consecutive_pairs()
 
         # Stages 1-3 from n_restarts seeds; the restart whose primitives explain the offline

@@ -3,7 +3,10 @@
 The encoder ``m(o_{t-1}, a_{t-1}, o_t) -> z`` reads one transition and the predictor
 ``f(z, o_t, a_t) -> o_{t+1}`` must forecast the *next* one, so z can only help by carrying what
 persists from one step to the next: the dynamics regime. Both are MLPs on standardised inputs
-(``features.Standardiser``); the encoder reads ``[o_{t-1}, a_{t-1}, o_t - o_{t-1}]``.
+(``features.Standardiser``); the encoder reads ``[o_{t-1}, a_{t-1}, o_t - o_{t-1}]``, or, with
+``SWMPO(eq1_window=W)`` (choice, not in the paper), the mean of those rows over the W transitions
+ending at t - 1 (``window_mean``): a mode that lasts longer than a periodic gait cycle survives the
+average, the cycle's phase does not.
 
 Regulariser (choice; the paper gives none): z is a diagonal Gaussian ``N(mu, sigma^2)`` of
 ``z_dim`` dimensions sampled with the reparameterisation trick and penalised by
@@ -96,6 +99,20 @@ class ModeInferenceResult:
 def encoder_inputs(obs_std: np.ndarray, act_std: np.ndarray, delta_std: np.ndarray) -> np.ndarray:
     """(N, 2 obs_dim + act_dim) float32 ``[o_std, a_std, delta_std]`` of each transition."""
     return np.hstack([obs_std, act_std, delta_std]).astype(np.float32)
+
+
+def window_mean(features: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+    """(N, D) per-transition rows -> each row's mean over the ``window`` rows ending at it, within
+    its episode (fewer at an episode's start; ``starts`` as ``Transitions.starts``)."""
+    if window <= 1:
+        return features
+    out = np.empty_like(features)
+    for a, b in zip(starts[:-1], starts[1:], strict=True):
+        csum = np.cumsum(np.vstack([np.zeros((1, features.shape[1])), features[a:b]]), axis=0)
+        hi = np.arange(1, b - a + 1)
+        lo = np.maximum(hi - window, 0)
+        out[a:b] = (csum[hi] - csum[lo]) / (hi - lo)[:, None]
+    return out.astype(features.dtype)
 
 
 @torch.no_grad()
