@@ -132,7 +132,9 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         primitive_width, primitive_depth: hidden width / layers of each primitive.
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
             offline transitions (each step draws ``batch_size`` rows per mode).
-        refine_rounds, refine_epochs: hard-EM rounds after that, and the budget of each.
+        refine_rounds, refine_epochs: hard-EM rounds after that, and the budget of each. Lidar-racing
+            dev seeds 1002 / 1004 (as under ``n_restarts``): 3 rounds 0.936 / 0.908 test accuracy,
+            8 rounds 0.956 / 0.922, 15 rounds 0.944 / 0.951.
         refine_assign: how each round (and the final offline labelling) assigns transitions to
             primitives: ``"error"``, ``"likelihood"`` or ``"viterbi"`` (stage 3 above).
         min_steps, max_steps: every training budget is ``epochs * N / rows per step`` Adam
@@ -174,7 +176,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         n_restarts: stages 1-3 run from this many seeds (``seed + 7919 r``); the restart of lowest
             mean best-primitive error on the offline transitions is kept. One Eq. 1 solution can
             separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
-            0.60 accuracy), and that is visible without labels in the primitives' error.
+            0.60 accuracy), and that is visible without labels in the primitives' error. On
+            lidar-racing (obs/error dims ``"dynamics"``, 8 restarts, 8 rounds) the restart of lowest
+            error was also the one of best offline agreement with the surfaces on dev seeds
+            1002 / 1004 (0.917 / 0.900, the other seven 0.44-0.82): the failures there are
+            initialisations that hard EM cannot escape, and more restarts find a good one.
         resynthesis_every: control only: real steps between re-syntheses of the FSM's predicates
             from the growing active data (0: never; ``control`` module doc).
         model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size, real_ratio:
