@@ -382,11 +382,9 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         """The sticky chain's switch probability: ``switch_rate`` if given, else the labels' own."""
         return float(self.switch_rate) if self.switch_rate is not None else switch_rate(labels)
 
-    def _synthesis_episodes(self, dataset: ModeDataset) -> list[Episode]:
-        """Stage 5's episodes by ``synthesis_data`` (the offline ones if the active budget is empty)."""
-        if self.synthesis_data == "all":
-            return list(dataset.offline) + list(dataset.active)
-        return list(dataset.active or dataset.offline)
+    def _synthesis_base(self, dataset: ModeDataset) -> list[Episode]:
+        """The unlabelled episodes stage 5 reads by ``synthesis_data`` (offline ones first)."""
+        return (list(dataset.offline) if self.synthesis_data == "all" else []) + list(dataset.active)
 
     def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
         """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
@@ -447,7 +445,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         # 5. synthesis on the active budget (the offline episodes if it is empty)
         self.n_modes_, self.eps_, self.present_ = k, eps, present
         self.primitives_ = best.net
-        synthesis = self.synthesise(self._synthesis_episodes(dataset))
+        synthesis = self.synthesise(self._synthesis_base(dataset) or list(dataset.offline))
         self.fsm_ = synthesis.fsm
         lap("synthesis")
 
@@ -515,8 +513,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
     def _init_world_model(self, dataset: ModeDataset, env: Any) -> FSMWorldModel:
         """The FSM of the modes stages, fitted on the offline data only."""
         self.fit(dataset)
-        self.synthesis_base_ = list(dataset.active) if self.synthesis_data == "active" else \
-            list(dataset.offline) + list(dataset.active)
+        self.synthesis_base_ = self._synthesis_base(dataset)
         self.resyntheses_: list[dict[str, Any]] = []
         return FSMWorldModel(self.fsm_)
 
