@@ -442,16 +442,17 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                                  for lab, err in zip(off.split(labels), off.split(errors), strict=True)])
         lap("pruning")
 
-        # 5. synthesis on the active budget (the offline episodes if it is empty)
+        # 5. synthesis on the synthesis_data episodes (the offline ones if there are none)
         self.n_modes_, self.eps_, self.present_ = k, eps, present
         self.primitives_ = best.net
-        synthesis = self.synthesise(self._synthesis_base(dataset) or list(dataset.offline))
+        base = self._synthesis_base(dataset)
+        synthesis = self.synthesise(base or list(dataset.offline))
         self.fsm_ = synthesis.fsm
         lap("synthesis")
 
         self.stage_labels_ = {"offline": {"kmeans": best.kmeans_labels, "refined": labels, "pruned": pruned},
                               "active": {}}
-        n_off = len(dataset.offline) if self.synthesis_data == "all" else 0  # "all": offline episodes first
+        n_off = len(base) - len(dataset.active)  # the base's offline episodes come first
         if n_off:
             self.stage_labels_["offline"]["synthesis"] = np.concatenate(synthesis.labels[:n_off])
         if synthesis.labels[n_off:]:
