@@ -14,8 +14,10 @@ from bench.episode import Episode, ModeDataset
 from bench.metrics import apply_mapping, match_labels
 from bench.rollout import rollout
 from methods.swmpo import SWMPO, format_fsm, to_dot
+from methods.swmpo.decoding import chain_nll
 from methods.swmpo.features import Scaler, Standardiser, Transitions
 from methods.swmpo.fsm import FSM
+from methods.swmpo.method import Structure
 from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
 from methods.swmpo.partition import kmeans_modes
 from methods.swmpo.primitives import StackedMLP
@@ -362,6 +364,54 @@ def test_restarts_keep_the_one_whose_primitives_explain_best(toy_dataset, fitted
     # would make the choice empty), and all share the one standardiser of the offline data.
     assert errors[0] != pytest.approx(errors[1], rel=1e-6)
     assert std.to_dict() == fitted.fsm_.standardiser.to_dict()
+
+
+def test_chain_nll_prefers_a_persistent_partition_to_a_finer_phase_split():
+    """A split by gait phase (labels alternating every 3 steps) can have the lower mean best
+    error and still the higher negative log-likelihood under the sticky chain, which pays for
+    every switch and reads each state's own error level."""
+    rng = np.random.default_rng(2)
+    mode = np.repeat([0, 1], 60)
+    phase = (np.arange(120) // 3) % 2
+    medium = np.where(mode[:, None] == np.arange(2), 0.09, 0.5) * rng.uniform(0.9, 1.1, (120, 2))
+    gait = np.where(phase[:, None] == np.arange(2), 0.08, 0.3) * rng.uniform(0.9, 1.1, (120, 2))
+    off = Transitions.of([_episode_of_length(120)])
+
+    def restart(errors, labels):
+        return Structure(None, 2, None, labels, labels, None, errors)
+
+    by_medium, by_phase = restart(medium, mode), restart(gait, phase)
+    assert by_phase.mean_best_error < by_medium.mean_best_error
+    model = SWMPO(restart_select="likelihood")
+    assert model._chain_score(by_medium, off, 10) < model._chain_score(by_phase, off, 10)
+    # By hand: one episode, 2 states, 119 pairs with 1 switch at the estimated rate 1 / 119.
+    v = np.array([np.median(medium[mode == m, m]) for m in range(2)])
+    emission = -0.5 * 10 * 0.5 * (medium[np.arange(120), mode] / v[mode] + np.log(v[mode]))
+    p = 1 / 119
+    expected = -(emission.sum() + np.log(p) + 118 * np.log1p(-p)) / 120
+    assert model._chain_score(by_medium, off, 10) == pytest.approx(expected)
+    one_state = -0.5 * 10 * 0.5 * (medium[:, 0] / v[0] + np.log(v[0]))  # no switch cost with one state
+    assert chain_nll([medium], [np.zeros(120, np.int64)], 1, v, p, 10, 0.5) == pytest.approx(-one_state.mean())
+
+
+def test_restart_select_keeps_the_restart_of_lowest_score(toy_dataset, monkeypatch):
+    scored: list = []
+
+    def score(self, run, off, n_dims):  # the second restart scores lower
+        scored.append(run)
+        return [2.0, 1.0][len(scored) - 1]
+
+    monkeypatch.setattr(SWMPO, "_chain_score", score)
+    model = SWMPO(seed=0, restart_select="likelihood", **{**TINY, "n_restarts": 2}).fit(toy_dataset)
+    info = model.run_info()
+    assert info["restart_kept"] == 1 and info["restart_scores"] == [2.0, 1.0] and len(scored) == 2
+    offline = Transitions.of(toy_dataset.offline)
+    kept = model.fsm_.errors(*(torch.as_tensor(v, dtype=torch.float32) for v in
+                               (offline.obs, offline.act, offline.nxt))).min(dim=1).values.mean()
+    assert float(kept) == pytest.approx(info["restart_errors"][1], rel=1e-4)
+    default = SWMPO(seed=0, **{**TINY, "n_restarts": 2}).fit(toy_dataset).run_info()
+    assert default["restart_scores"] == default["restart_errors"]
+    assert default["restart_kept"] == int(np.argmin(default["restart_errors"]))
 
 
 def test_refine_assign_rules():

@@ -70,13 +70,34 @@ def viterbi(log_lik: np.ndarray, p_switch: float) -> np.ndarray:
     return path
 
 
+def emission_log_lik(errors: np.ndarray, variances: np.ndarray, n_dims: int, temperature: float) -> np.ndarray:
+    """(T, M) primitive errors -> (T, M) the chain's emission log-likelihoods (module doc)."""
+    return -0.5 * n_dims * temperature * (errors / variances + np.log(variances))
+
+
 def decode_viterbi(errors: np.ndarray, states: list[int], variances: np.ndarray, p_switch: float,
                    n_dims: int, temperature: float) -> np.ndarray:
     """(T, M) primitive errors of one episode -> (T,) FSM states (ids from ``states``)."""
     cols = np.asarray(states)
-    v = variances[cols]
-    log_lik = -0.5 * n_dims * temperature * (errors[:, cols] / v + np.log(v))
-    return cols[viterbi(log_lik, p_switch)]
+    return cols[viterbi(emission_log_lik(errors[:, cols], variances[cols], n_dims, temperature), p_switch)]
+
+
+def chain_nll(errors: list[np.ndarray], labels: list[np.ndarray], n_states: int, variances: np.ndarray,
+              p_switch: float, n_dims: int, temperature: float) -> float:
+    """Mean negative log-likelihood per transition of labelled episodes under the sticky chain
+    ``decode_viterbi`` reads: each transition's emission under its label, plus -log(1 - p) per
+    stay and -log(p / (S - 1)) per switch."""
+    steps = sum(len(lab) for lab in labels)
+    if steps == 0:
+        return 0.0
+    emission = sum(float(emission_log_lik(e[np.arange(len(lab)), lab], variances[lab], n_dims, temperature).sum())
+                   for e, lab in zip(errors, labels, strict=True))
+    transition = 0.0
+    if n_states > 1:  # one state: the chain has no choice to pay for
+        switches = sum(int(np.sum(lab[1:] != lab[:-1])) for lab in labels)
+        stays = sum(max(len(lab) - 1, 0) for lab in labels) - switches
+        transition = switches * np.log(p_switch / (n_states - 1)) + stays * np.log1p(-p_switch)
+    return float(-(emission + transition) / steps)
 
 
 def decode_segment(errors: np.ndarray, states: list[int], eps: float, max_len: int | None) -> np.ndarray:

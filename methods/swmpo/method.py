@@ -20,7 +20,9 @@
        is the current labels', or ``switch_rate`` where given).
     Stages 1-3 run ``n_restarts`` times from different seeds; the restart whose primitives
     explain the offline transitions best is kept (an unlabelled criterion: a partition that
-    lumps two modes into one primitive leaves that primitive a large error).
+    lumps two modes into one primitive leaves that primitive a large error), or with
+    ``restart_select="likelihood"`` (choice, not in the paper) the one whose refined labels the
+    decoder's sticky chain finds most likely.
     ``obs_dims`` restricts what the networks read (not what they predict): on PointMass the
     positions carry no dynamics, and primitives that read them learnt each mode only where the
     offline layouts put it (best-primitive labels on the held-out layout 0.959 -> 0.993).
@@ -57,7 +59,8 @@ from methods.base import ModeMethod
 from methods.model_based import LOOP_DEFAULTS, ModelBasedSAC
 from methods.sac import SAC_DEFAULTS
 from methods.swmpo.control import FSMWorldModel
-from methods.swmpo.decoding import DECODERS, decode_segment, decode_viterbi, state_variances, switch_rate
+from methods.swmpo.decoding import (DECODERS, chain_nll, decode_segment, decode_viterbi, state_variances,
+                                    switch_rate)
 from methods.swmpo.features import Standardiser
 from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
 from methods.swmpo.mode_inference import (ModeInferenceResult, encoder_inputs, soft_modes, train_mode_inference,
@@ -110,6 +113,7 @@ class Synthesis:
 
 
 REFINE_ASSIGN = ("error", "likelihood", "viterbi")
+RESTART_SELECT = ("error", "likelihood")
 CONTROL_PARAMS = ("resynthesis_every", *LOOP_DEFAULTS, *SAC_DEFAULTS)
 
 
@@ -168,13 +172,23 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             ~4.5 steps (rate 0.21-0.23, quick seeds 7-9), a split by gait phase that explains the
             transitions as well as the medium does (mean best-primitive error 0.075-0.087 vs 0.090
             for primitives trained on the true modes, dev seed 1000); an estimated rate keeps it.
+        restart_select: which restart is kept: ``"error"`` (lowest mean best-primitive error) or
+            ``"likelihood"`` (lowest negative log-likelihood per transition of its refined offline
+            labels under the chain ``decode="viterbi"`` reads: each state's Gaussian emission with
+            its median in-state error as variance, plus the switch cost at ``switch_rate`` or the
+            labels' own rate; ``decoding.chain_nll``). Salamander dev seed 1000 (``eq1_window=10``,
+            viterbi refinement, ``switch_rate=0.01``, 6 restarts): the restarts' refined agreement
+            with the media is 0.60-0.84 while their mean errors lie within 4% and are lowest for
+            the 0.60 one (test accuracy 0.589); the likelihood ranks the six in the order of their
+            agreement but one swap and keeps the 0.84 one (test 0.866). A phase split pays for its
+            many switches and for states whose own errors are spread wide.
         synthesis_data: the episodes stage 5 reads: ``"active"`` (the paper's) or ``"all"`` (the
             offline and active episodes; stage 5 above). Control re-syntheses add to the same.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
         viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
         n_restarts: stages 1-3 run from this many seeds (``seed + 7919 r``); the restart of lowest
-            mean best-primitive error on the offline transitions is kept. One Eq. 1 solution can
+            mean best-primitive error on the offline transitions is kept (``restart_select``). One Eq. 1 solution can
             separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
             0.60 accuracy), and that is visible without labels in the primitives' error. On
             lidar-racing (obs/error dims ``"dynamics"``, 8 restarts, 8 rounds) the restart of lowest
@@ -222,6 +236,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "viterbi_temperature": "(0, inf)",
         "n_restarts": "[1, inf)",
         "switch_rate": (None, "(0, 0.5]"),
+        "restart_select": set(RESTART_SELECT),
         "synthesis_data": {"active", "all"},
         "resynthesis_every": "[0, inf)",
     }
@@ -260,6 +275,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         viterbi_temperature: float = 0.5,
         n_restarts: int = 3,
         switch_rate: float | None = None,
+        restart_select: str = "error",
         synthesis_data: str = "active",
         resynthesis_every: int = 1000,
         model_update_every: int = LOOP_DEFAULTS["model_update_every"],
@@ -283,6 +299,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.resynthesis_every = resynthesis_every
         self.n_restarts = n_restarts
         self.switch_rate = switch_rate
+        self.restart_select = restart_select
         self.synthesis_data = synthesis_data
         self.obs_dims = obs_dims
         self.error_dims = error_dims
@@ -378,6 +395,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         return np.concatenate([decode_viterbi(e, states, variances, rate, n_dims, self.viterbi_temperature)
                                for e in off.split(errors)])
 
+    def _chain_score(self, run: Structure, off: Transitions, n_dims: int) -> float:
+        """A restart's refined labels' negative log-likelihood per transition under the sticky chain
+        the Viterbi decoder reads (``restart_select="likelihood"``)."""
+        labels = off.split(run.labels)
+        return chain_nll(off.split(run.errors), labels, int(run.present.sum()),
+                         state_variances(run.errors, run.labels, run.k), self._switch_rate(labels), n_dims,
+                         self.viterbi_temperature)
+
     def _switch_rate(self, labels: list[np.ndarray]) -> float:
         """The sticky chain's switch probability: ``switch_rate`` if given, else the labels' own."""
         return float(self.switch_rate) if self.switch_rate is not None else switch_rate(labels)
@@ -427,12 +452,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                           int(self.eq1_window))
         pairs = off.consecutive_pairs()
 
-        # Stages 1-3 from n_restarts seeds; the restart whose primitives explain the offline
-        # transitions best (mean best-primitive error) is kept.
+        # Stages 1-3 from n_restarts seeds; the restart of lowest score (restart_select) is kept.
         runs = [self._structure(dataset, off, x, y, y_id, enc, pairs, self.seed + 7919 * r, lap)
                 for r in range(max(int(self.n_restarts), 1))]
         restart_errors = [run.mean_best_error for run in runs]
-        best = runs[int(np.argmin(restart_errors))]
+        restart_scores = restart_errors if self.restart_select == "error" else \
+            [self._chain_score(run, off, y_id.shape[1]) for run in runs]
+        kept = int(np.argmin(restart_scores))
+        best = runs[kept]
         k, labels, errors, present = best.k, best.labels, best.errors, best.present
 
         # 4. pruning
@@ -467,6 +494,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             "n_modes": k,
             "auto_silhouette": best.auto_scores,
             "restart_errors": restart_errors,
+            "restart_scores": restart_scores,
+            "restart_kept": kept,
             "eps": eps,
             "eps_source": "given" if self.eps is not None else
             f"sqrt(q{self.eps_quantile:g}(runner-up / best primitive error)) - 1",
