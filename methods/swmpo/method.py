@@ -59,12 +59,16 @@ from methods.base import ModeMethod
 from methods.model_based import LOOP_DEFAULTS, ModelBasedSAC
 from methods.sac import SAC_DEFAULTS
 from methods.swmpo.control import FSMWorldModel
-from methods.swmpo.decoding import (DECODERS, chain_nll, decode_segment, decode_viterbi, state_variances,
-                                    switch_rate)
+from methods.swmpo.decoding import DECODERS, chain_nll, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser
 from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
-from methods.swmpo.mode_inference import (ModeInferenceResult, encoder_inputs, soft_modes, train_mode_inference,
-                                          window_mean)
+from methods.swmpo.mode_inference import (
+    ModeInferenceResult,
+    encoder_inputs,
+    soft_modes,
+    train_mode_inference,
+    window_mean,
+)
 from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
