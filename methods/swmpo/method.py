@@ -190,7 +190,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             offline and active episodes; stage 5 above). Control re-syntheses add to the same.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
-        viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"``.
+        viterbi_temperature: weight of the emission log-likelihoods of ``"viterbi"`` (the decoder,
+            the viterbi refinement and ``restart_select="likelihood"``). Salamander dev seed 1000
+            (the ``restart_select`` configuration): at 0.5 the refined labels switch at rate
+            0.05-0.13 (the media: 0.006); at 0.1 at 0.010-0.030, the six restarts' refined
+            agreement 0.54-0.85 (0.60-0.84 at 0.5), test accuracy 0.877 (0.866).
         n_restarts: stages 1-3 run from this many seeds (``seed + 7919 r``); the restart of lowest
             mean best-primitive error on the offline transitions is kept (``restart_select``). One Eq. 1 solution can
             separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
