@@ -8,6 +8,11 @@ default:
   max_fit_seconds: 420.0
 pointmass:
   max_fit_seconds: 600.0
+salamander:
+  # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
+  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s. Set 2026-12-16, no
+  # record at this budget yet.
+  max_fit_seconds: 300.0
 search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
