@@ -33,10 +33,15 @@ from methods.swmpo.synthesis import active_labels, mask_errors
 DECODERS = ("viterbi", "segment", "track")
 
 
+def switch_counts(labels: list[np.ndarray]) -> tuple[int, int]:
+    """(switches, consecutive pairs) over labelled episodes: pairs whose labels differ, all pairs."""
+    switches = sum(int(np.sum(lab[1:] != lab[:-1])) for lab in labels)
+    return switches, sum(max(len(lab) - 1, 0) for lab in labels)
+
+
 def switch_rate(labels: list[np.ndarray], floor: float = 1e-4) -> float:
     """Fraction of consecutive transitions whose labels differ, clipped to [floor, 0.5]."""
-    pairs = sum(max(len(lab) - 1, 0) for lab in labels)
-    switches = sum(int(np.sum(lab[1:] != lab[:-1])) for lab in labels)
+    switches, pairs = switch_counts(labels)
     return float(np.clip(switches / max(pairs, 1), floor, 0.5))
 
 
@@ -94,9 +99,8 @@ def chain_nll(errors: list[np.ndarray], labels: list[np.ndarray], n_states: int,
                    for e, lab in zip(errors, labels, strict=True))
     transition = 0.0
     if n_states > 1:  # one state: the chain has no choice to pay for
-        switches = sum(int(np.sum(lab[1:] != lab[:-1])) for lab in labels)
-        stays = sum(max(len(lab) - 1, 0) for lab in labels) - switches
-        transition = switches * np.log(p_switch / (n_states - 1)) + stays * np.log1p(-p_switch)
+        switches, pairs = switch_counts(labels)
+        transition = switches * np.log(p_switch / (n_states - 1)) + (pairs - switches) * np.log1p(-p_switch)
     return float(-(emission + transition) / steps)
 
 

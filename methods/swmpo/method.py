@@ -196,9 +196,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             0.05-0.13 (the media: 0.006); at 0.1 at 0.010-0.030, the six restarts' refined
             agreement 0.54-0.85 (0.60-0.84 at 0.5), test accuracy 0.877 (0.866).
         n_restarts: stages 1-3 run from this many seeds (``seed + 7919 r``); the restart of lowest
-            mean best-primitive error on the offline transitions is kept (``restart_select``). One Eq. 1 solution can
-            separate the modes poorly (PointMass quick seed 3: water and ice shared a primitive,
-            0.60 accuracy), and that is visible without labels in the primitives' error. On
+            mean best-primitive error on the offline transitions is kept (``restart_select``). One
+            Eq. 1 solution can separate the modes poorly (PointMass quick seed 3: water and ice
+            shared a primitive, 0.60 accuracy), and that is visible without labels in the
+            primitives' error. On
             lidar-racing (obs/error dims ``"dynamics"``, 8 restarts, 8 rounds) the restart of lowest
             error was also the one of best offline agreement with the surfaces on dev seeds
             1002 / 1004 (0.917 / 0.900; the other seven 0.59-0.90 / 0.58-0.75): the failures there are
