@@ -11,8 +11,8 @@ pointmass:
   max_fit_seconds: 600.0
 salamander:
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
-  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 1-5 at
-  # this budget: 400-540 s a run, all ok).
+  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
+  # this budget: 374-538 s a run, all ok).
   max_fit_seconds: 300.0
 search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
