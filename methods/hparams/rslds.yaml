@@ -13,6 +13,13 @@ salamander:
   # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s. Set 2026-12-16, no
   # record at this budget yet.
   max_fit_seconds: 300.0
+bipedal-hardcore:
+  # Seed 0 at the default (420 s, 20000 steps) hit the 900 s run limit (RunTimeout): the clock is
+  # read only between 5-iteration chunks, and a chunk on 20000 steps of 24 dims and 4 modes
+  # overshoots by minutes. Half the steps halve each iteration; 300 s leaves room for the chunk
+  # in flight and the test posteriors.
+  max_train_steps: 10000
+  max_fit_seconds: 300.0
 search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
