@@ -27,6 +27,7 @@ SSM = {"extra": "ssm", "extra_module": "ssm", "install_hint": SSM_INSTALL_HINT}
 register(MethodSpec("oracle", "methods.reference:OracleModes", sees_labels=True, reference="exact",
                     description="reference: returns the ground-truth modes (scores 1.0)"))
 register(MethodSpec("supervised", "methods.supervised:SupervisedModes", train_labels=True, reference="ceiling",
+                    added_params={"decode": "independent"},
                     description="reference ceiling: QDA or forest on labelled offline [o, a, o' - o]"))
 register(MethodSpec("random", "methods.reference:RandomModes", reference="floor",
                     description="reference: sticky random labels with the true mode count"))
