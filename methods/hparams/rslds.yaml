@@ -10,14 +10,15 @@ pointmass:
   max_fit_seconds: 600.0
 salamander:
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
-  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s. Set 2026-12-16, no
-  # record at this budget yet.
+  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
+  # this budget with two processes on the box: 378-587 s a run, all ok; a third process pushed
+  # three of them past 600 s).
   max_fit_seconds: 300.0
 bipedal-hardcore:
   # Seed 0 at the default (420 s, 20000 steps) hit the 900 s run limit (RunTimeout): the clock is
   # read only between 5-iteration chunks, and a chunk on 20000 steps of 24 dims and 4 modes
   # overshoots by minutes. Half the steps halve each iteration; 300 s leaves room for the chunk
-  # in flight and the test posteriors.
+  # in flight and the test posteriors (quick seed 0 at this budget: 574 s, ok).
   max_train_steps: 10000
   max_fit_seconds: 300.0
 search_space:  # bench tune (bench/tune.py); the same for every env

@@ -199,11 +199,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             mean best-primitive error on the offline transitions is kept (``restart_select``). One
             Eq. 1 solution can separate the modes poorly (PointMass quick seed 3: water and ice
             shared a primitive, 0.60 accuracy), and that is visible without labels in the
-            primitives' error. On
-            lidar-racing (obs/error dims ``"dynamics"``, 8 restarts, 8 rounds) the restart of lowest
-            error was also the one of best offline agreement with the surfaces on dev seeds
-            1002 / 1004 (0.917 / 0.900; the other seven 0.59-0.90 / 0.58-0.75): the failures there are
-            initialisations that hard EM cannot escape, and more restarts find a good one.
+            primitives' error. On lidar-racing (obs/error dims ``"dynamics"``, 8 restarts, 8
+            rounds) the restart of lowest error was also the one of best offline agreement with the
+            surfaces on dev seeds 1002 / 1004 (0.917 / 0.900; the other seven 0.59-0.90 /
+            0.58-0.75): the failures there are initialisations that hard EM cannot escape, and more
+            restarts find a good one.
         resynthesis_every: control only: real steps between re-syntheses of the FSM's predicates
             from the growing active data (0: never; ``control`` module doc).
         model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size, real_ratio:
