@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from bench import protocol
+from bench.episode import Episode, ModeDataset
 from bench.harness import make_specs, run_one
+from methods.supervised import SupervisedModes
 
 
 def test_only_train_label_methods_get_offline_labels():
@@ -25,11 +28,9 @@ def test_supervised_beats_random_on_pointmass():
     assert scores["supervised"] > scores["random"] + 0.2, scores
 
 
-def _ambiguous_episodes(seed: int, n: int, steps: int = 400) -> list:
+def _ambiguous_episodes(seed: int, n: int, steps: int = 400) -> list[Episode]:
     """1-d drift +-0.5 a step under unit noise, mode held 40-80 steps: single transitions are
     ambiguous (Bayes accuracy ~0.69), the sequence is not."""
-    from bench.episode import Episode
-
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
@@ -42,9 +43,6 @@ def _ambiguous_episodes(seed: int, n: int, steps: int = 400) -> list:
 
 
 def test_viterbi_decode_reads_the_sequence_where_single_transitions_are_ambiguous():
-    from bench.episode import ModeDataset
-    from methods.supervised import SupervisedModes
-
     data = ModeDataset(offline=_ambiguous_episodes(0, 6), active=[], n_modes=2)
     test = _ambiguous_episodes(1, 3)
     acc = {}
@@ -57,10 +55,5 @@ def test_viterbi_decode_reads_the_sequence_where_single_transitions_are_ambiguou
 
 
 def test_unknown_decode_is_a_clear_error():
-    import pytest
-
-    from bench.episode import ModeDataset
-    from methods.supervised import SupervisedModes
-
     with pytest.raises(ValueError, match="decode must be one of"):
         SupervisedModes(decode="smooth").fit(ModeDataset(offline=_ambiguous_episodes(0, 1), active=[], n_modes=2))
