@@ -10,11 +10,14 @@ same for every env)::
 
 A trial runs the method with the suggested values on every development seed (``DEV_SEEDS``,
 1000 and up, disjoint from the evaluation seeds 0..n-1 of every profile) and scores the mean
-Levenshtein accuracy. Fairness is by construction: ``--trials N`` is the study's total of
-finished trials, the same for every method tuned on an env (``bench tune --method a --method b``
-gives each the same N and seeds). The study lives in an Optuna journal file
-(``<studies>/<method>-<env>-<profile>.journal``), so a second call with a larger N resumes it;
-its runs are ordinary records (``--results``), so a trial already run is read back, not re-run.
+Levenshtein accuracy. A new study's first trial is the configuration the method runs with now
+(its YAML and code defaults, where they lie in the space), so with a small budget the study's
+best is never below the untuned configuration on the same seeds. Fairness is by construction:
+``--trials N`` is the study's total of finished trials, the same for every method tuned on an env
+(``bench tune --method a --method b`` gives each the same N and seeds). The study lives in an
+Optuna journal file (``<studies>/<method>-<env>-<profile>.journal``), so a second call with a
+larger N resumes it; its runs are ordinary records (``--results``), so a trial already run is
+read back, not re-run.
 The best values are written into the method's YAML under the env, with a comment naming the
 study (trials, seeds, best value); values equal to the code's defaults are dropped there, as
 the YAMLs hold only what differs.
@@ -32,7 +35,7 @@ from typing import Any
 import yaml
 
 from bench import records, suite
-from bench.hparams import HParamError, method_class, signature_defaults
+from bench.hparams import HParamError, method_class, resolve, signature_defaults
 
 SEARCH_SPACE = "search_space"  # the YAML section; never an env id
 DEV_SEED_START = 1000
@@ -103,6 +106,21 @@ def suggest(trial: Any, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
     return values
 
 
+def in_space(value: Any, dist: dict[str, Any]) -> bool:
+    if dist["type"] == "categorical":
+        return value in dist["choices"]
+    kind = int if dist["type"] == "int" else float
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and kind(value) == value \
+        and dist["low"] <= value <= dist["high"]
+
+
+def current_values(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The values the method now runs with on the env (YAML and code defaults) that lie in the
+    space; a key outside it is left for the sampler."""
+    params = resolve(method, env)
+    return {k: params[k] for k, dist in space.items() if in_space(params.get(k), dist)}
+
+
 def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
     return Path(studies_dir) / f"{method}-{env}-{profile}.journal"
 
@@ -151,6 +169,8 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
         raise ValueError(f"study {path} was run with other seeds, profile or search space; "
                          f"use another --studies folder")
     study.set_user_attr("setup", setup)
+    if not study.trials:  # trial 0 is the current configuration, so the best is never worse on these seeds
+        study.enqueue_trial(current_values(method, env, space))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     results = Path(results)
 

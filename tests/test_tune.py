@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 
 import pytest
@@ -53,6 +54,10 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
     lines = []
     first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000,), results, studies, progress=lines.append)
     assert first.n_trials == 2 and len(lines) == 2 and first.path.exists()
+    # Trial 0 is the configuration hmm runs with now, so the study's best is never below it.
+    current = tune.current_values("hmm", "toy-switching", tune.search_space("hmm"))
+    assert current == {k: resolve("hmm", "toy-switching")[k] for k in tune.search_space("hmm")}
+    assert lines[0].endswith(json.dumps(current))
     runs = records.load(results)
     assert {r.seed for r in runs} == {1000} and all(r.status == "ok" for r in runs)
     assert first.best_value == max(r.metrics["levenshtein_accuracy"] for r in runs)
@@ -89,3 +94,13 @@ def test_cli_tune_reports_the_best_and_no_write_leaves_the_yaml(tmp_path, hmm_ya
     out = capsys.readouterr().out
     assert "hmm toy-switching trial 0" in out and "best levenshtein_accuracy" in out and "not written" in out
     assert hmm_yaml.read_text() == before and (tmp_path / "s" / "hmm-toy-switching-smoke.journal").exists()
+
+
+def test_the_first_trial_leaves_values_outside_the_space_to_the_sampler(hmm_yaml):
+    table = yaml.safe_load(hmm_yaml.read_text())
+    hmm_yaml.write_text(yaml.safe_dump({**table, "toy-switching": {"n_iter": 500, "covariance_type": "diag"}}))
+    current = tune.current_values("hmm", "toy-switching", tune.search_space("hmm"))
+    assert "n_iter" not in current and current["covariance_type"] == "diag"
+    assert not tune.in_space(True, {"type": "int", "low": 0, "high": 3})
+    ints = {"type": "int", "low": 0, "high": 3}
+    assert not tune.in_space(1.5, ints) and tune.in_space(2, ints)
