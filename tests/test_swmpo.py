@@ -20,7 +20,7 @@ from methods.swmpo.fsm import FSM
 from methods.swmpo.method import Structure
 from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
 from methods.swmpo.partition import kmeans_modes
-from methods.swmpo.primitives import StackedMLP, transition_errors
+from methods.swmpo.primitives import StackedMLP
 from methods.swmpo.pruning import default_eps, prune_labels, segments
 from methods.swmpo.synthesis import fit_predicates
 from methods.swmpo.trees import constant_tree, tree_to_dict
@@ -452,35 +452,6 @@ def test_a_given_switch_rate_makes_the_viterbi_refinement_keep_long_segments():
     assert np.sum(fixed[1:] != fixed[:-1]) == 1 and np.mean(fixed == mode) > 0.95
     assert SWMPO(switch_rate=0.02)._switch_rate([phase]) == 0.02
     assert SWMPO()._switch_rate([phase]) == pytest.approx(39 / 119)
-
-
-def test_polish_rounds_relabel_the_kept_restart_by_error_after_selection(toy_dataset, toy_offline, monkeypatch):
-    """Restarts are scored on their refined (viterbi) labels; then only the kept one gets the
-    error-assignment rounds, whose final labels are its final primitives' argmin."""
-    calls: list[tuple[str, int]] = []
-    hard_em = SWMPO._hard_em
-
-    def spy(self, *args):
-        calls.append((args[-2], args[-3]))  # (assign, rounds)
-        return hard_em(self, *args)
-
-    monkeypatch.setattr(SWMPO, "_hard_em", spy)
-    scores = iter([2.0, 1.0])  # the second restart is kept
-    monkeypatch.setattr(SWMPO, "_chain_score", lambda self, run, off, n_dims: next(scores))
-    model = SWMPO(seed=0, refine_assign="viterbi", restart_select="likelihood", polish_rounds=2,
-                  **{**TINY, "n_restarts": 2}).fit(toy_dataset)
-    assert calls == [("viterbi", 3), ("viterbi", 3), ("error", 2)] and model.run_info()["restart_kept"] == 1
-    stages, std = model.stage_labels_["offline"], model.standardiser_
-    off = Transitions.of(toy_dataset.offline)
-    errors = transition_errors(model.primitives_, std.inputs(off.obs, off.act), std.target(off.obs, off.nxt),
-                               dims=std.error_dims)
-    assert np.array_equal(stages["polished"], errors.argmin(axis=1))
-    assert not np.array_equal(stages["polished"], stages["refined"])
-    truth = np.concatenate([ep.transition_modes for ep in toy_offline])
-    assert matched_accuracy(truth, stages["polished"]) > 0.9
-    calls.clear()
-    plain = SWMPO(seed=0, refine_assign="viterbi", **TINY).fit(toy_dataset)
-    assert calls == [("viterbi", 3)] and "polished" not in plain.stage_labels_["offline"]
 
 
 def test_synthesis_on_all_data_keeps_a_mode_the_active_budget_never_visits(toy_dataset, toy_offline, toy_test):

@@ -22,8 +22,7 @@
     explain the offline transitions best is kept (an unlabelled criterion: a partition that
     lumps two modes into one primitive leaves that primitive a large error), or with
     ``restart_select="likelihood"`` (choice, not in the paper) the one whose refined labels the
-    decoder's sticky chain finds most likely. ``polish_rounds`` (choice, not in the paper) then
-    gives the kept restart that many more rounds relabelled by the smallest error.
+    decoder's sticky chain finds most likely.
     ``obs_dims`` restricts what the networks read (not what they predict): on PointMass the
     positions carry no dynamics, and primitives that read them learnt each mode only where the
     offline layouts put it (best-primitive labels on the held-out layout 0.959 -> 0.993).
@@ -45,7 +44,6 @@ are reproducible.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -147,11 +145,6 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             8 rounds 0.956 / 0.922, 15 rounds 0.944 / 0.951.
         refine_assign: how each round (and the final offline labelling) assigns transitions to
             primitives: ``"error"``, ``"likelihood"`` or ``"viterbi"`` (stage 3 above).
-        polish_rounds: hard-EM rounds with ``"error"`` assignment on the kept restart, after
-            restart selection (choice, not in the paper; 0: none). The viterbi refinement finds
-            the media on salamander but leaves blurred primitives: started from the true labels
-            (dev seed 1000, diagnosis only) it ends at offline agreement 0.905 and test accuracy
-            0.858, where ``"error"`` rounds end at 0.923 and 0.938.
         min_steps, max_steps: every training budget is ``epochs * N / rows per step`` Adam
             steps clipped to [min_steps, max_steps], so fit time stays bounded on big datasets
             and tiny (smoke) datasets still get enough steps.
@@ -237,7 +230,6 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "refine_rounds": "[0, inf)",
         "refine_epochs": "(0, inf)",
         "refine_assign": set(REFINE_ASSIGN),
-        "polish_rounds": "[0, inf)",
         "min_steps": "[1, inf)",
         "max_steps": "[1, inf)",
         "batch_size": "[1, inf)",
@@ -274,7 +266,6 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         refine_rounds: int = 3,
         refine_epochs: float = 15.0,
         refine_assign: str = "error",
-        polish_rounds: int = 0,
         min_steps: int = 300,
         max_steps: int = 8000,
         batch_size: int = 256,
@@ -337,7 +328,6 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.refine_rounds = refine_rounds
         self.refine_epochs = refine_epochs
         self.refine_assign = refine_assign
-        self.polish_rounds = polish_rounds
         self.min_steps = min_steps
         self.max_steps = max_steps
         self.batch_size = batch_size
@@ -388,36 +378,27 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
                                self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr,
                                seed)
-        errors = transition_errors(net, x, y, dims=self.standardiser_.error_dims)
-        net, labels, errors = self._hard_em(x, y, off, net, labels, errors, k, y_id.shape[1], self.refine_rounds,
-                                            self.refine_assign, seed + 1)
+        dims = self.standardiser_.error_dims
+        errors = transition_errors(net, x, y, dims=dims)
+        for r in range(self.refine_rounds):
+            labels = self._assign(errors, labels, k, off, y_id.shape[1])
+            net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
+                                   batch_size=self.batch_size, lr=self.lr, seed=seed + 1 + r, net=net)
+            errors = transition_errors(net, x, y, dims=dims)
+        if self.refine_rounds:
+            labels = self._assign(errors, labels, k, off, y_id.shape[1])
+        present = np.bincount(labels, minlength=k) > 0
+        errors = mask_errors(errors, present)  # a primitive without data never wins
         lap("primitives")
         return Structure(eq1, k, auto_scores, kmeans_labels, labels, net, errors)
 
-    def _hard_em(self, x: np.ndarray, y: np.ndarray, off: Transitions, net: StackedMLP, labels: np.ndarray,
-                 errors: np.ndarray, k: int, n_dims: int, rounds: int, assign: str,
-                 seed: int) -> tuple[StackedMLP, np.ndarray, np.ndarray]:
-        """``rounds`` rounds of relabelling by ``assign`` and training on the new labels (the
-        net in place), then the final labels; errors masked where a primitive keeps no data."""
-        for r in range(rounds):
-            labels = self._assign(errors, labels, k, off, n_dims, assign)
-            net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
-                                   batch_size=self.batch_size, lr=self.lr, seed=seed + r, net=net)
-            errors = transition_errors(net, x, y, dims=self.standardiser_.error_dims)
-        if rounds:
-            labels = self._assign(errors, labels, k, off, n_dims, assign)
+    def _assign(self, errors: np.ndarray, labels: np.ndarray, k: int, off: Transitions, n_dims: int) -> np.ndarray:
+        """A hard-EM round's new labels from the primitives' errors, by ``refine_assign``."""
         present = np.bincount(labels, minlength=k) > 0
-        return net, labels, mask_errors(errors, present)  # a primitive without data never wins
-
-    def _assign(self, errors: np.ndarray, labels: np.ndarray, k: int, off: Transitions, n_dims: int,
-                assign: str | None = None) -> np.ndarray:
-        """A hard-EM round's new labels from the primitives' errors, by ``assign`` (None: ``refine_assign``)."""
-        assign = assign or self.refine_assign
-        present = np.bincount(labels, minlength=k) > 0
-        if assign == "error":
+        if self.refine_assign == "error":
             return label_by_primitives(errors, present)
         variances = state_variances(errors, labels, k)
-        if assign == "likelihood":
+        if self.refine_assign == "likelihood":
             return label_by_primitives(errors / variances + np.log(variances), present)
         states, rate = list(np.flatnonzero(present)), self._switch_rate(off.split(labels))
         return np.concatenate([decode_viterbi(e, states, variances, rate, n_dims, self.viterbi_temperature)
@@ -488,13 +469,6 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             [self._chain_score(run, off, y_id.shape[1]) for run in runs]
         kept = int(np.argmin(restart_scores))
         best = runs[kept]
-        refined = best.labels
-        if self.polish_rounds:  # the kept restart only, after selection (the chain scored its refined labels)
-            net, polished, errors = self._hard_em(x, y, off, best.net, best.labels, best.errors, best.k,
-                                                  y_id.shape[1], int(self.polish_rounds), "error",
-                                                  self.seed + 1 + int(self.refine_rounds))
-            best = dataclasses.replace(best, labels=polished, net=net, errors=errors)
-            lap("polish")
         k, labels, errors, present = best.k, best.labels, best.errors, best.present
 
         # 4. pruning
@@ -512,10 +486,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.fsm_ = synthesis.fsm
         lap("synthesis")
 
-        self.stage_labels_ = {"offline": {"kmeans": best.kmeans_labels, "refined": refined, "pruned": pruned},
+        self.stage_labels_ = {"offline": {"kmeans": best.kmeans_labels, "refined": labels, "pruned": pruned},
                               "active": {}}
-        if self.polish_rounds:
-            self.stage_labels_["offline"]["polished"] = labels
         n_off = len(base) - len(dataset.active)  # the base's offline episodes come first
         if n_off:
             self.stage_labels_["offline"]["synthesis"] = np.concatenate(synthesis.labels[:n_off])
