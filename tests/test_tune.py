@@ -82,7 +82,9 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
     # Writing again replaces the tuned block instead of adding a second one.
     tune.write_best(dataclasses.replace(second, n_trials=9, best_params={**second.best_params, "n_iter": 33}))
     again = yaml.safe_load(hmm_yaml.read_text())
-    assert hmm_yaml.read_text().count("bench tune:") == 1 and again["toy-switching"]["n_iter"] == 33
+    # (other envs' tuned blocks, as the shipped YAML's, stay)
+    assert hmm_yaml.read_text().count("bench tune:") == before.count("bench tune:") + 1
+    assert again["toy-switching"]["n_iter"] == 33
     assert again["pointmass"] == yaml.safe_load(before)["pointmass"]
 
 

@@ -13,3 +13,16 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   n_iter: {type: int, low: 20, high: 200, log: true}
   n_restarts: {type: int, low: 1, high: 5}
   include_obs: {type: categorical, choices: [true, false]}
+lidar-racing:
+  # bench tune: study hmm-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4397
+  covariance_type: diag
+  n_iter: 27
+  n_restarts: 5
+bipedal-hardcore:
+  # bench tune: study hmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4938
+  covariance_type: diag
+  include_obs: false
+  n_iter: 23
+  n_restarts: 1
+salamander:
+  # bench tune: study hmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8273 (the code's defaults)
