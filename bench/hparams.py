@@ -228,10 +228,14 @@ def _as_recorded(value: Any) -> Any:
 def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "modes") -> str:
     """The hyperparameters that differ from the current defaults for (method, env, task), as
     ``k=v;...``; ``default`` when none differ; ``?`` when the defaults cannot be resolved (a
-    method since removed). Stored in the record when it is made."""
+    method since removed, or a hyperparameter it no longer has). Stored in the record when it
+    is made; the leaderboard labels rows with it against the configuration of its own time."""
     try:
         defaults = _as_recorded(run_params(method_id, env_id, task=task))
+        known = signature_defaults(method_class(method_id))
     except (KeyError, ValueError):
+        return "?"
+    if set(params) - set(known):
         return "?"
 
     def text(v: Any) -> str:

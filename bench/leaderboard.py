@@ -3,12 +3,15 @@
 Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` hashes a run's
 hyperparameters (``hparams.canonical``: one recorded before a hyperparameter was added and one
 recorded with it at the value that reproduces the earlier runs are one configuration) and
-``settings`` (written into the record when the run was made) names those
-that differed from the method's defaults then.
+``settings`` names those that differ from the configuration ``bench run`` gives now (code
+defaults and the method's YAML, which ``bench tune`` edits), so ``default`` rows are always the
+current configuration and a run made before a tuning reads as what it differs in; the label
+written into the record when the run was made is the fallback for a method no longer registered.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -76,6 +79,20 @@ def _summarise(frame: pd.DataFrame, keys: list[str], board: Board) -> pd.DataFra
     return out.reset_index()
 
 
+def row_settings(record: records.RunRecord) -> str:
+    """A run's label on the boards and figures: what differs from the configuration ``bench run``
+    gives now (a tuned YAML moves the defaults); the label stored at run time where that cannot
+    be resolved."""
+    now = _settings_now(record.method, record.env, record.task,
+                        json.dumps(hparams.canonical(record.method, record.params), sort_keys=True))
+    return record.settings or "?" if now == "?" else now
+
+
+@functools.cache
+def _settings_now(method: str, env: str, task: str, params: str) -> str:
+    return hparams.settings(method, env, json.loads(params), task)
+
+
 def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
     """One row per method and profile over the paper's envs (``EnvSpec.paper``), from each env's
     default-settings runs, on the seeds every one of those envs has: metric means over all
@@ -120,7 +137,7 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
     def key(r: records.RunRecord) -> dict:
         return {"env": r.env, "method": r.method, "profile": r.profile,
                 "config": config_hash(hparams.canonical(r.method, r.params)),
-                "settings": r.settings or "?", "seed": r.seed}
+                "settings": row_settings(r), "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]
     if not rows and not recs:

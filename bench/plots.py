@@ -4,8 +4,9 @@ accuracy, mode timelines, SWMPO's FSM and probability of improvement.
 Every figure reads records only. Runs are grouped as on the leaderboard (``bench.leaderboard``):
 only ``ok`` runs count, a seed re-run under the same configuration keeps its last record, and
 a group is one (method, profile, configuration), labelled by its method and, where they differ
-from the defaults, its settings. Each function writes PNGs into ``out_dir`` and returns their
-paths (none where the records hold nothing to draw); the same records give the same files.
+from the current defaults, its settings (``leaderboard.row_settings``). Each function writes
+PNGs into ``out_dir`` and returns their paths (none where the records hold nothing to draw);
+the same records give the same files.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from bench import stats
-from bench.leaderboard import config_hash
+from bench.leaderboard import config_hash, row_settings
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}
@@ -41,9 +42,9 @@ def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
 
 
 def group_label(record: RunRecord, with_profile: bool = False) -> str:
-    label = record.method
-    if record.settings not in ("", "default"):
-        label += f" [{record.settings}]"
+    label, settings = record.method, row_settings(record)
+    if settings not in ("?", "default"):
+        label += f" [{settings}]"
     return f"{label} ({record.profile})" if with_profile else label
 
 

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import json
+import shutil
 
 import numpy as np
 import pytest
+import yaml
 
-from bench import stats
+from bench import stats, suite
 from bench.hparams import run_params, settings
 from bench.leaderboard import config_hash, table, write
 from bench.metrics import METRIC_KEYS
@@ -239,3 +242,23 @@ def test_records_before_and_after_an_added_param_share_a_row(tmp_path):
     (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
     board = table("modes", tmp_path).set_index("settings")
     assert board.loc["default", "n_seeds"] == 2 and board.loc["decode=filter", "n_seeds"] == 1
+
+
+def test_rows_are_labelled_against_the_current_configuration(tmp_path, monkeypatch):
+    """A run made before ``bench tune`` moved hmm's lidar-racing values was ``default`` then; on the
+    board it reads as what it differs in from the tuned configuration, which is ``default`` now."""
+    spec = suite.methods().spec("hmm")
+    copy = tmp_path / "hmm.yaml"
+    shutil.copy(spec.hparams_file, copy)
+    monkeypatch.setitem(suite.methods()._specs, "hmm", dataclasses.replace(spec, hparams_file=str(copy)))
+    table_ = yaml.safe_load(copy.read_text())
+    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {}}))
+    before = json.loads(json.dumps(run_params("hmm", "lidar-racing")))
+    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {"covariance_type": "diag", "n_iter": 27}}))
+    after = json.loads(json.dumps(run_params("hmm", "lidar-racing")))
+    lines = [_mode_record("hmm", 0, 0.4, env="lidar-racing", params=before, settings="default"),
+             _mode_record("hmm", 1, 0.5, env="lidar-racing", params=after, settings="default")]
+    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", tmp_path).set_index("settings")
+    assert set(board.index) == {"covariance_type=full;n_iter=100", "default"}
+    assert board.loc["default", "levenshtein_accuracy_mean"] == pytest.approx(0.5)
