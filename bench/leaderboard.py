@@ -1,4 +1,5 @@
-"""Records -> leaderboard tables (pandas), one CSV per task. Reads records only.
+"""Records -> leaderboard tables (pandas), one CSV per task. Reads records (and, to label rows, the
+methods' current configuration: ``row_settings``).
 
 Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` hashes a run's
 hyperparameters (``hparams.canonical``: one recorded before a hyperparameter was added and one
