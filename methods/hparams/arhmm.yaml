@@ -12,3 +12,10 @@ salamander:
   # bench tune: study arhmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8653
   kappa: 43.11710058685489
   num_em_iters: 54
+lidar-racing:
+  # bench tune: study arhmm-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4293
+  kappa: 50.598038746604296
+  n_restarts: 1
+  num_em_iters: 94
+bipedal-hardcore:
+  # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
