@@ -132,13 +132,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         tune.search_space(method)
     for env in args.env:
         suite.envs().spec(env)
-    for env in args.env:
-        for method in args.method:
-            result = tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
-                               progress=lambda line: print(line, flush=True))
-            where = "not written (--no-write)" if args.no_write else f"written to {tune.write_best(result)}"
-            print(f"{method} {env}: best {tune.OBJECTIVE} {result.best_value:.4f} over {result.n_trials} trials "
-                  f"{json.dumps(result.best_params)}; {where}")
+    results = [tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
+                         progress=lambda line: print(line, flush=True))
+               for env in args.env for method in args.method]
+    # Written once every study has run: a YAML edited mid-call would make the later trials' records dirty.
+    for result in results:
+        where = "not written (--no-write)" if args.no_write else f"written to {tune.write_best(result)}"
+        print(f"{result.method} {result.env}: best {tune.OBJECTIVE} {result.best_value:.4f} over "
+              f"{result.n_trials} trials {json.dumps(result.best_params)}; {where}")
     return 0
 
 

@@ -106,3 +106,22 @@ def test_the_first_trial_leaves_values_outside_the_space_to_the_sampler(hmm_yaml
     assert not tune.in_space(True, {"type": "int", "low": 0, "high": 3})
     ints = {"type": "int", "low": 0, "high": 3}
     assert not tune.in_space(1.5, ints) and tune.in_space(2, ints)
+
+
+def test_cli_writes_the_yaml_only_after_every_study_of_the_call(tmp_path, hmm_yaml, monkeypatch, capsys):
+    """A YAML edited between two studies of one call would make the later trials' records dirty."""
+    seen = []
+
+    def fake(method, env, n_trials, profile, seeds, results, studies, progress=None):
+        seen.append(hmm_yaml.read_text())
+        return tune.StudyResult(method, env, profile, n_trials, tuple(seeds), 0.5, {"n_iter": 33},
+                                tmp_path / f"{method}-{env}.journal")
+
+    monkeypatch.setattr(tune, "tune", fake)
+    before = hmm_yaml.read_text()
+    assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--env", "three-mode", "--trials", "2",
+                 "--studies", str(tmp_path / "s"), "--results", str(tmp_path / "r")]) == 0
+    assert seen == [before, before]
+    written = yaml.safe_load(hmm_yaml.read_text())
+    assert written["toy-switching"]["n_iter"] == written["three-mode"]["n_iter"] == 33
+    assert capsys.readouterr().out.count("written to") == 2
