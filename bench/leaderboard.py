@@ -12,7 +12,6 @@ written into the record when the run was made is the fallback for a method no lo
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 from dataclasses import dataclass
@@ -80,18 +79,20 @@ def _summarise(frame: pd.DataFrame, keys: list[str], board: Board) -> pd.DataFra
     return out.reset_index()
 
 
-def row_settings(record: records.RunRecord) -> str:
+def row_settings(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
     """A run's label on the boards and figures: what differs from the configuration ``bench run``
     gives now (a tuned YAML moves the defaults); the label stored at run time where that cannot
-    be resolved."""
-    now = _settings_now(record.method, record.env, record.task,
-                        json.dumps(hparams.canonical(record.method, record.params), sort_keys=True))
-    return record.settings or "?" if now == "?" else now
-
-
-@functools.cache
-def _settings_now(method: str, env: str, task: str, params: str) -> str:
-    return hparams.settings(method, env, json.loads(params), task)
+    be resolved. ``cache``: labels by configuration, for one pass over many records (the YAMLs
+    are read once per configuration, and a later pass sees a YAML edited since)."""
+    params = hparams.canonical(record.method, record.params)
+    key = json.dumps([record.method, record.env, record.task, params], sort_keys=True)
+    if cache is not None and key in cache:
+        return cache[key]
+    now = hparams.settings(record.method, record.env, params, record.task)
+    label = record.settings or "?" if now == "?" else now
+    if cache is not None:
+        cache[key] = label
+    return label
 
 
 def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
@@ -134,11 +135,12 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
         + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
         + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
     recs = [r for r in records.load(results_dir) if r.task == task]
+    labels: dict[str, str] = {}
 
     def key(r: records.RunRecord) -> dict:
         return {"env": r.env, "method": r.method, "profile": r.profile,
                 "config": config_hash(hparams.canonical(r.method, r.params)),
-                "settings": row_settings(r), "seed": r.seed}
+                "settings": row_settings(r, labels), "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]
     if not rows and not recs:
