@@ -89,7 +89,7 @@ def row_settings(record: records.RunRecord, cache: dict[str, str] | None = None)
     if cache is not None and key in cache:
         return cache[key]
     now = hparams.settings(record.method, record.env, params, record.task)
-    label = record.settings or "?" if now == "?" else now
+    label = (record.settings or "?") if now == "?" else now
     if cache is not None:
         cache[key] = label
     return label
