@@ -217,6 +217,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     summary: dict[str, Any] = {k: getattr(record, k) for k in
                                ("run_id", "method", "env", "task", "seed", "profile", "status", "error",
                                 "metrics", "params", "settings", "wall_time_s", "started_at", "git_commit")}
+    # The harness's diagnoses of a modes run (labels used after the fit only).
+    summary |= {k: record.info[k] for k in ("stage_accuracy", "test_errors_by_switch_distance") if k in record.info}
     print(json.dumps(summary, indent=2, sort_keys=False))
     if record.method in suite.methods():
         describe = getattr(method_class(record.method), "describe_run", None)

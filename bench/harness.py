@@ -26,7 +26,7 @@ import numpy as np
 from bench import protocol, provenance, records, suite
 from bench.control import evaluate_control
 from bench.hparams import canonical, method_class, run_params, settings, split_overrides
-from bench.metrics import apply_mapping, match_labels, score_episodes, score_groups
+from bench.metrics import apply_mapping, errors_by_switch_distance, match_labels, score_episodes, score_groups
 from bench.records import RunRecord
 from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
 from bench.threads import single_threaded
@@ -186,10 +186,12 @@ def evaluate_modes(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dic
     metrics["predict_time_s"] = predict_time
     # The first test episode's labels, predictions under the scorer's pooled label matching: the
     # mode timeline figure (bench.plots) is drawn from records, without re-fitting.
-    matched = apply_mapping(predictions[0], match_labels(truth, predictions))
+    mapping = match_labels(truth, predictions)
+    matched = [apply_mapping(p, mapping) for p in predictions]
     info = {"train_transitions": sum(len(e) for e in dataset.episodes),
             "test_transitions": sum(len(e) for e in test), **method.run_info(),
-            "timeline": {"true": [int(v) for v in truth[0]], "predicted": [int(v) for v in matched]}}
+            "timeline": {"true": [int(v) for v in truth[0]], "predicted": [int(v) for v in matched[0]]},
+            "test_errors_by_switch_distance": errors_by_switch_distance(truth, matched)}
     stages = method.stage_labels()
     if stages:
         info["stage_accuracy"] = stage_accuracy(groups, stages)

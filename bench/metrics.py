@@ -193,3 +193,38 @@ def score_groups(true: Sequence[np.ndarray], pred: Sequence[np.ndarray], groups:
         idx = [i for i, v in enumerate(groups) if int(v) == g]
         out[g] = score_episodes([true[i] for i in idx], [pred[i] for i in idx], mapping)
     return out
+
+
+SWITCH_DISTANCE_EDGES = (10, 50, 200)
+
+
+def switch_distance(true: np.ndarray) -> np.ndarray:
+    """(T,) labels -> (T,) steps from each frame to the nearest true switch of its episode (the two
+    frames either side of a switch are at 0); episodes without a switch: ``T`` for every frame."""
+    true = np.asarray(true)
+    switches = np.flatnonzero(true[1:] != true[:-1]) + 0.5  # between frame s and s + 1
+    if len(switches) == 0:
+        return np.full(len(true), len(true), dtype=np.int64)
+    dist = np.abs(np.arange(len(true))[:, None] - switches[None, :]).min(axis=1)
+    return (dist - 0.5).astype(np.int64)
+
+
+def errors_by_switch_distance(true: Sequence[np.ndarray], matched: Sequence[np.ndarray],
+                              edges: Sequence[int] = SWITCH_DISTANCE_EDGES) -> dict[str, dict[str, float]]:
+    """Where a run's errors lie: matched predictions' frames binned by their distance to the
+    nearest true switch (``switch_distance``; bins ``[0, e1)``, ``[e1, e2)``, ..., ``[e_last, inf)``,
+    the last holding episodes without a switch). Per bin: ``frames`` (its share of all frames),
+    ``error_rate`` (within the bin) and ``errors`` (its share of all errors). Errors in the first bins
+    are switches placed early or late; errors far from any switch are stretches given the wrong mode.
+    A diagnosis for ``info``, not a leaderboard metric."""
+    dist = np.concatenate([switch_distance(t) for t in true])
+    wrong = np.concatenate([np.asarray(t) != np.asarray(m) for t, m in zip(true, matched, strict=True)])
+    bounds = [0, *edges, np.inf]
+    out = {}
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        sel = (dist >= lo) & (dist < hi)
+        name = f"{lo}-{int(hi) - 1}" if np.isfinite(hi) else f"{lo}+"
+        out[name] = {"frames": float(sel.mean()) if len(sel) else 0.0,
+                     "error_rate": float(wrong[sel].mean()) if sel.any() else 0.0,
+                     "errors": float(wrong[sel].sum() / wrong.sum()) if wrong.any() else 0.0}
+    return out

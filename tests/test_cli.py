@@ -102,6 +102,7 @@ def test_run_leaderboard_show_end_to_end(tmp_path):
     assert show.returncode == 0, show.stderr
     shown = json.loads(show.stdout[: show.stdout.rindex("}") + 1])
     assert shown["run_id"] == oracle["run_id"] and shown["metrics"] == oracle["metrics"]
+    assert shown["test_errors_by_switch_distance"] == oracle["info"]["test_errors_by_switch_distance"]
 
 
 def test_diagnose_reports_identifiability_distinctness_and_the_kind_of_modes(capsys):

@@ -196,3 +196,27 @@ def test_per_group_scores_use_the_runs_one_mapping():
     scores = score_groups(true, pred, [0, 1])
     assert scores[0]["accuracy"] == 1.0 and scores[1]["accuracy"] == 0.0
     assert score_episodes(true[1:], pred[1:])["accuracy"] == 1.0  # its own mapping would differ
+
+
+def test_switch_distance_counts_steps_to_the_nearest_switch_in_the_episode():
+    assert metrics.switch_distance(np.array([0, 0, 0, 1, 1, 0])).tolist() == [2, 1, 0, 0, 0, 0]
+    assert metrics.switch_distance(np.array([1, 1, 1])).tolist() == [3, 3, 3]
+
+
+def test_errors_by_switch_distance_separates_a_late_switch_from_a_wrong_stretch():
+    """A switch placed 20 steps late puts its errors within 20 steps of the true switch; a wrong
+    stretch in an episode without switches puts them in the last bin."""
+    true = [np.repeat([0, 1], 100), np.zeros(300, dtype=np.int64)]
+    late = true[0].copy()
+    late[100:120] = 0
+    stretch = true[1].copy()
+    stretch[100:130] = 1
+    out = metrics.errors_by_switch_distance(true, [late, stretch])
+    assert list(out) == ["0-9", "10-49", "50-199", "200+"]
+    assert out["0-9"]["errors"] == pytest.approx(10 / 50) and out["10-49"]["errors"] == pytest.approx(10 / 50)
+    assert out["200+"]["errors"] == pytest.approx(30 / 50) and out["200+"]["error_rate"] == pytest.approx(30 / 300)
+    assert out["50-199"]["errors"] == 0.0
+    assert sum(b["frames"] for b in out.values()) == pytest.approx(1.0)
+    assert out["0-9"]["frames"] == pytest.approx(20 / 500)
+    perfect = metrics.errors_by_switch_distance(true, true)
+    assert all(b["errors"] == 0.0 and b["error_rate"] == 0.0 for b in perfect.values())

@@ -144,10 +144,16 @@ def test_fsm_png_uses_dot_when_installed_else_matplotlib(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("method", ["oracle", "random"])
-def test_a_modes_run_records_the_timeline_of_its_first_test_episode(method):
+def test_a_modes_run_records_its_first_test_timeline_and_where_its_errors_lie(method):
     rec = run_one(make_specs([method], ["toy-switching"], [0], "smoke")[0])
     timeline = rec.info["timeline"]
     assert rec.status == "ok" and len(timeline["true"]) == len(timeline["predicted"]) > 0
     assert set(timeline["true"]) <= {0, 1} and set(timeline["predicted"]) <= {-1, 0, 1}
     if method == "oracle":
         assert timeline["predicted"] == timeline["true"]
+    errors = rec.info["test_errors_by_switch_distance"]
+    assert sum(b["frames"] for b in errors.values()) == pytest.approx(1.0)
+    if method == "oracle":
+        assert all(b["errors"] == 0.0 for b in errors.values())
+    else:  # random labels are wrong everywhere, so every bin's error share sums to one
+        assert sum(b["errors"] for b in errors.values()) == pytest.approx(1.0)
