@@ -161,14 +161,20 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     path = study_path(studies, method, env, profile)
     path.parent.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    study = optuna.create_study(study_name=path.stem, storage=JournalStorage(JournalFileBackend(str(path))),
-                                direction="maximize", sampler=optuna.samplers.TPESampler(seed=0),
-                                load_if_exists=True)
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    sampler = optuna.samplers.TPESampler(seed=0)
+    # Loading an existing study writes nothing (create_study(load_if_exists=True) appends a record
+    # to the journal each time), so reading a committed study leaves its file as committed.
+    if path.stem in {s.study_name for s in storage.get_all_studies()}:
+        study = optuna.load_study(study_name=path.stem, storage=storage, sampler=sampler)
+    else:
+        study = optuna.create_study(study_name=path.stem, storage=storage, direction="maximize", sampler=sampler)
     setup = {"seeds": list(seeds), "profile": profile, "objective": OBJECTIVE, "search_space": space}
     if study.user_attrs.get("setup", setup) != setup:
         raise ValueError(f"study {path} was run with other seeds, profile or search space; "
                          f"use another --studies folder")
-    study.set_user_attr("setup", setup)
+    if "setup" not in study.user_attrs:
+        study.set_user_attr("setup", setup)
     if not study.trials:  # trial 0 is the current configuration, so the best is never worse on these seeds
         study.enqueue_trial(current_values(method, env, space))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]

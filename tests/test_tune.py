@@ -65,6 +65,11 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
     # Resuming to 3 trials runs exactly one more; the first two come from the journal.
     second = tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
     assert second.n_trials == 3 and len(lines) == 3 and second.best_value >= first.best_value
+    # Asking for no more trials than the study holds runs nothing and leaves its journal as it was.
+    journal = second.path.read_bytes()
+    again = tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    assert again.best_params == second.best_params and len(lines) == 3
+    assert second.path.read_bytes() == journal
     with pytest.raises(ValueError, match="other seeds"):
         tune.tune("hmm", "toy-switching", 4, "smoke", (1000, 1001), results, studies)
 
