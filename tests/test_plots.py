@@ -155,5 +155,5 @@ def test_a_modes_run_records_its_first_test_timeline_and_where_its_errors_lie(me
     assert sum(b["frames"] for b in errors.values()) == pytest.approx(1.0)
     if method == "oracle":
         assert all(b["errors"] == 0.0 for b in errors.values())
-    else:  # random labels are wrong everywhere, so every bin's error share sums to one
+    else:  # random labels make errors, and their shares over the bins add up to one
         assert sum(b["errors"] for b in errors.values()) == pytest.approx(1.0)
