@@ -23,3 +23,11 @@ search_space:  # bench tune (bench/tune.py): only the paper's stages' knobs, so 
   primitive_epochs: {type: float, low: 20.0, high: 80.0}
   eps_quantile: {type: float, low: 0.01, high: 0.2}
   n_restarts: {type: int, low: 1, high: 5}
+salamander:
+  # bench tune: study swmpo-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6133
+  beta: 0.013981961408994055
+  eps_quantile: 0.09049441187439189
+  eq1_epochs: 80.27633760716438
+  n_restarts: 4
+  primitive_epochs: 52.692990979813814
+  z_dim: 3
