@@ -493,3 +493,47 @@ def test_window_mean_averages_within_each_episode_only():
 def _episode_of_length(n: int):
     return Episode.from_arrays(np.zeros((n + 1, 1)), np.zeros((n, 1)), np.zeros(n), np.zeros(n, bool),
                                np.zeros(n, bool), None)
+
+
+def test_centred_window_mean_reads_both_sides_within_the_episode():
+    from methods.swmpo.mode_inference import window_mean
+
+    rows = np.arange(10, dtype=np.float64)[:, None]
+    got = window_mean(rows, np.array([0, 6, 10]), 3, centred=True).ravel()
+    assert got.tolist() == [0.5, 1, 2, 3, 4, 4.5, 6.5, 7, 8, 8.5]
+
+
+def test_residual_features_find_a_bias_that_an_input_split_hides():
+    """Two input regions alternate every 5 steps (a gait) and change the outcome a lot; the mode,
+    in 150-step segments, only adds a bias of one noise sd to the same input's outcome. k-means on
+    the raw transitions splits the regions; on the windowed residuals of one model it finds the mode."""
+    from methods.swmpo.residual import residual_features
+
+    rng = np.random.default_rng(0)
+    n_eps, length = 8, 600
+    t = np.arange(n_eps * length)
+    region = (t // 5) % 2
+    mode = ((t % length) // 150 + t // length) % 2
+    x = np.stack([region + 0.1 * rng.standard_normal(len(t)), rng.standard_normal(len(t))], axis=1)
+    y = (3.0 * region + x[:, 1] + mode + rng.standard_normal(len(t)))[:, None]
+    starts = np.arange(0, len(t) + 1, length)
+    raw, _ = kmeans_modes(np.hstack([x, y]), 2, 0)
+    assert matched_accuracy(mode, raw) < 0.6
+    feats = residual_features(x, y, None, starts, 41, 32, 1, 1500, 256, 1e-2, 0)
+    assert matched_accuracy(mode, kmeans_modes(feats, 2, 0)[0]) > 0.85
+    unwindowed = residual_features(x, y, None, starts, 1, 32, 1, 1500, 256, 1e-2, 0)
+    assert matched_accuracy(mode, kmeans_modes(unwindowed, 2, 0)[0]) < 0.7
+
+
+def test_residual_partition_input_clusters_each_transitions_own_residual_features(toy_dataset):
+    """Stage 2 reads the residual features of every transition, not z of the one before; Eq. 1 is skipped."""
+    from methods.swmpo.residual import residual_features
+
+    model = SWMPO(seed=0, partition_input="residual", residual_window=21, refine_rounds=0, **TINY).fit(toy_dataset)
+    assert model.info_["eq1"] is None and model.info_["train_steps"]["eq1"] == 0
+    off = Transitions.of(toy_dataset.offline)
+    std = model.standardiser_
+    x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
+    feats = residual_features(x, y, std.error_dims, off.starts, 21, model.primitive_width, model.primitive_depth,
+                              model._steps(model.primitive_epochs, len(off), 1), model.batch_size, model.lr, 0)
+    np.testing.assert_array_equal(model.stage_labels_["offline"]["kmeans"], kmeans_modes(feats, 2, 0)[0])

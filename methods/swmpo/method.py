@@ -4,7 +4,9 @@
     1. ``mode_inference``: Eq. 1 on all offline transitions -> soft mode z per transition.
     2. ``partition``: k-means on z -> a mode per offline transition. z read from transition
        t - 1 labels transition t (the paper's ``m(o_{t-1}, a_{t-1}, o_t) = m_t``); the first
-       transition of an episode copies the second's label.
+       transition of an episode copies the second's label. ``partition_input="residual"``
+       (choice, not in the paper) replaces stages 1-2: k-means on a monolithic forward model's
+       residuals averaged over ``residual_window`` transitions (``residual`` module).
     3. ``primitives``: one stacked network of per-mode forward models trained on the partition,
        then ``refine_rounds`` rounds of hard EM (choice, not in the paper): relabel every offline
        transition by its best primitive and continue training on the new labels. On PointMass
@@ -73,6 +75,7 @@ from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
 from methods.swmpo.render import format_fsm
+from methods.swmpo.residual import residual_features
 from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives, mask_errors
 
 
@@ -81,7 +84,7 @@ class Structure:
     """Stages 1-3 from one seed.
 
     Attributes:
-        eq1: the trained Eq. 1 model and its losses.
+        eq1: the trained Eq. 1 model and its losses (None with ``partition_input="residual"``).
         k: number of modes.
         auto_scores: silhouette per candidate k (``n_modes="auto"``), else None.
         kmeans_labels: (N,) stage-2 partition of the offline transitions.
@@ -90,7 +93,7 @@ class Structure:
         errors: (N, k) offline errors of every primitive, absent modes masked.
     """
 
-    eq1: ModeInferenceResult
+    eq1: ModeInferenceResult | None
     k: int
     auto_scores: dict | None
     kmeans_labels: np.ndarray
@@ -118,6 +121,7 @@ class Synthesis:
 
 REFINE_ASSIGN = ("error", "likelihood", "viterbi")
 RESTART_SELECT = ("error", "likelihood")
+PARTITION_INPUTS = ("eq1", "residual")
 CONTROL_PARAMS = ("resynthesis_every", *LOOP_DEFAULTS, *SAC_DEFAULTS)
 
 
@@ -137,6 +141,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             ending at t - 1 (1: the paper's one transition; choice, ``mode_inference`` module). On
             salamander the partition SWMPO finds switches every ~4.5 steps, half the 8-10 step
             gait cycle (2-2.5 Hz at dt 0.05 s): it splits the cycle's phases, not the media.
+        partition_input: what stage 2 clusters: ``"eq1"`` (the paper's z) or ``"residual"`` (the
+            windowed residuals of one forward model of every primitive's shape trained on all
+            offline transitions for ``primitive_epochs``; stage 2 above, ``residual`` module).
+            Salamander dev seeds 1000 / 1001 (one restart, no refinement, ``switch_rate=0.01``,
+            ``viterbi_temperature=0.1``): stage-2 agreement with the media 0.854 / 0.822 at a
+            121-step window (31: 0.757 / 0.608; 241: 0.868 / 0.842), test accuracy 0.916 / 0.887;
+            the best Eq. 1 configuration's k-means reaches 0.54-0.73 over its restarts.
+        residual_window: transitions in the centred window of ``partition_input="residual"``.
         primitive_width, primitive_depth: hidden width / layers of each primitive.
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
             offline transitions (each step draws ``batch_size`` rows per mode).
@@ -224,6 +236,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "beta": "[0, inf)",
         "eq1_epochs": "(0, inf)",
         "eq1_window": "[1, inf)",
+        "partition_input": set(PARTITION_INPUTS),
+        "residual_window": "[1, inf)",
         "primitive_width": "[1, inf)",
         "primitive_depth": "[0, inf)",
         "primitive_epochs": "(0, inf)",
@@ -260,6 +274,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         beta: float = 1e-3,
         eq1_epochs: float = 60.0,
         eq1_window: int = 1,
+        partition_input: str = "eq1",
+        residual_window: int = 121,
         primitive_width: int = 128,
         primitive_depth: int = 2,
         primitive_epochs: float = 40.0,
@@ -322,6 +338,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.beta = beta
         self.eq1_epochs = eq1_epochs
         self.eq1_window = eq1_window
+        self.partition_input = partition_input
+        self.residual_window = residual_window
         self.primitive_width = primitive_width
         self.primitive_depth = primitive_depth
         self.primitive_epochs = primitive_epochs
@@ -351,26 +369,36 @@ class SWMPO(ModeMethod, ModelBasedSAC):
 
     def _structure(self, dataset: ModeDataset, off: Transitions, x: np.ndarray, y: np.ndarray, y_id: np.ndarray,
                    enc: np.ndarray, pairs: np.ndarray, seed: int, lap: Callable[[str], None]) -> Structure:
-        """Stages 1-3 from one seed: Eq. 1, k-means on z, primitives with hard-EM refinement."""
-        # 1. Eq. 1
-        eq1 = train_mode_inference(enc, x, y_id, pairs, z_dim=self.z_dim, width=self.eq1_width,
-                                   depth=self.eq1_depth, beta=self.beta, predictor=self.eq1_predictor,
-                                   steps=self._steps(self.eq1_epochs, len(pairs), 1),
-                                   batch_size=self.batch_size, lr=self.lr, seed=seed)
-        z = soft_modes(eq1.model, enc)[pairs]
+        """Stages 1-3 from one seed: Eq. 1 (or the residual features), k-means, primitives with
+        hard-EM refinement."""
+        # 1. Eq. 1: z of transition t - 1 labels transition t; or a residual feature per transition
+        eq1 = None
+        if self.partition_input == "residual":
+            z = residual_features(x, y, self.standardiser_.error_dims, off.starts, int(self.residual_window),
+                                  self.primitive_width, self.primitive_depth,
+                                  self._steps(self.primitive_epochs, len(off), 1), self.batch_size, self.lr, seed)
+        else:
+            eq1 = train_mode_inference(enc, x, y_id, pairs, z_dim=self.z_dim, width=self.eq1_width,
+                                       depth=self.eq1_depth, beta=self.beta, predictor=self.eq1_predictor,
+                                       steps=self._steps(self.eq1_epochs, len(pairs), 1),
+                                       batch_size=self.batch_size, lr=self.lr, seed=seed)
+            z = soft_modes(eq1.model, enc)[pairs]
         lap("mode_inference")
 
-        # 2. k-means: z of transition t - 1 labels transition t
+        # 2. k-means
         auto_scores = None
         if self.n_modes == "auto":
             k, auto_scores = choose_n_modes(z, self.auto_candidates, seed)
         else:
             k = self._resolved_n_modes(dataset)
         cluster, _ = kmeans_modes(z, k, seed)
-        labels = np.zeros(len(off), dtype=np.int64)
-        labels[pairs + 1] = cluster
-        firsts = off.starts[:-1]
-        labels[firsts] = labels[np.minimum(firsts + 1, off.starts[1:] - 1)]
+        if eq1 is None:
+            labels = cluster.astype(np.int64)
+        else:
+            labels = np.zeros(len(off), dtype=np.int64)
+            labels[pairs + 1] = cluster
+            firsts = off.starts[:-1]
+            labels[firsts] = labels[np.minimum(firsts + 1, off.starts[1:] - 1)]
         kmeans_labels = labels.copy()
         lap("partition")
 
@@ -509,13 +537,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             "eps_source": "given" if self.eps is not None else
             f"sqrt(q{self.eps_quantile:g}(runner-up / best primitive error)) - 1",
             "n_offline_transitions": len(off),
-            "train_steps": {"eq1": self._steps(self.eq1_epochs, len(pairs), 1),
+            "train_steps": {"eq1": self._steps(self.eq1_epochs, len(pairs), 1) if eq1 is not None else 0,
                             "primitives": self._steps(self.primitive_epochs, len(off), k),
                             "refine_per_round": self._steps(self.refine_epochs, len(off), k)},
             "n_active_episodes": len(dataset.active),
             "n_active_transitions": sum(len(ep) for ep in dataset.active),
             "n_synthesis_transitions": synthesis.n_transitions,
-            "eq1": {"initial_mse": eq1.initial_mse, "final_mse": eq1.final_mse, "prior_mse": eq1.prior_mse},
+            "eq1": {"initial_mse": eq1.initial_mse, "final_mse": eq1.final_mse, "prior_mse": eq1.prior_mse}
+            if eq1 is not None else None,
             "kmeans_sizes": np.bincount(best.kmeans_labels, minlength=k).tolist(),
             "mode_sizes": np.bincount(pruned, minlength=k).tolist(),
             "kmeans_agreement_with_final": float(np.mean(best.kmeans_labels == pruned)),

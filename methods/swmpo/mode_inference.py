@@ -101,16 +101,20 @@ def encoder_inputs(obs_std: np.ndarray, act_std: np.ndarray, delta_std: np.ndarr
     return np.hstack([obs_std, act_std, delta_std]).astype(np.float32)
 
 
-def window_mean(features: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+def window_mean(features: np.ndarray, starts: np.ndarray, window: int, centred: bool = False) -> np.ndarray:
     """(N, D) per-transition rows -> each row's mean over the ``window`` rows ending at it, within
-    its episode (fewer at an episode's start; ``starts`` as ``Transitions.starts``)."""
+    its episode (fewer at an episode's start; ``starts`` as ``Transitions.starts``); ``centred``:
+    over the ``window`` rows centred on it (fewer near either end)."""
     if window <= 1:
         return features
     out = np.empty_like(features)
     for a, b in zip(starts[:-1], starts[1:], strict=True):
         csum = np.cumsum(np.vstack([np.zeros((1, features.shape[1])), features[a:b]]), axis=0)
-        hi = np.arange(1, b - a + 1)
-        lo = np.maximum(hi - window, 0)
+        row = np.arange(b - a)
+        if centred:
+            lo, hi = np.maximum(row - window // 2, 0), np.minimum(row + window // 2 + 1, b - a)
+        else:
+            lo, hi = np.maximum(row + 1 - window, 0), row + 1
         out[a:b] = (csum[hi] - csum[lo]) / (hi - lo)[:, None]
     return out.astype(features.dtype)
 

@@ -1,0 +1,41 @@
+"""Stage 2 from a monolithic model's residuals (``partition_input="residual"``; choice, not in the paper).
+
+One forward model ``f(o, a) -> o'`` is trained on every offline transition. Where the dynamics
+switch, it explains each mode only on average, so its residual ``r_t = y_t - f(x_t)`` on the error
+dims carries a mode-specific bias (on salamander, drag and buoyancy in water against contact on land).
+A single transition's residual is mostly noise and the gait's phase; its mean over a centred window
+of ``window`` transitions within the episode is the bias. The features are that mean of
+``[r, |r|]`` per transition (the absolute value keeps a mode that only widens the residual), each
+standardised, reduced to ``RESIDUAL_COMPONENTS`` principal components, then clustered by k-means as
+the paper clusters z. Unlike Eq. 1's z, a split of the input space (a gait, a region) leaves no
+bias for the window to find, since the monolithic model fits it; a medium that changes the outcome
+of the same input does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from sklearn.decomposition import PCA
+
+from methods.swmpo.mode_inference import window_mean
+from methods.swmpo.primitives import train_primitives
+
+RESIDUAL_COMPONENTS = 8  # principal components kept: enough for every env's error dims here
+
+
+def residual_features(inputs: np.ndarray, targets: np.ndarray, dims: tuple[int, ...] | None,
+                      starts: np.ndarray, window: int, width: int, depth: int, steps: int, batch_size: int,
+                      lr: float, seed: int) -> np.ndarray:
+    """(N, n_in), (N, n_out) standardised transitions -> (N, C) windowed residual features (module doc)."""
+    net = train_primitives(inputs, targets, np.zeros(len(inputs), dtype=np.int64), 1, width, depth, steps,
+                           batch_size, lr, seed)
+    with torch.no_grad():
+        pred = net.forward_all(torch.as_tensor(inputs, dtype=torch.float32))[0].double().numpy()
+    res = targets - pred
+    if dims is not None:
+        res = res[:, list(dims)]
+    feats = window_mean(np.hstack([res, np.abs(res)]), starts, window, centred=True)
+    feats = (feats - feats.mean(axis=0)) / np.maximum(feats.std(axis=0), 1e-9)
+    n_comp = min(RESIDUAL_COMPONENTS, feats.shape[1], len(feats))
+    return PCA(n_comp, random_state=seed).fit_transform(feats)
