@@ -144,10 +144,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         partition_input: what stage 2 clusters: ``"eq1"`` (the paper's z) or ``"residual"`` (the
             windowed residuals of one forward model of every primitive's shape trained on all
             offline transitions for ``primitive_epochs``; stage 2 above, ``residual`` module).
-            Salamander dev seeds 1000 / 1001 (one restart, no refinement, ``switch_rate=0.01``,
-            ``viterbi_temperature=0.1``): stage-2 agreement with the media 0.854 / 0.822 at a
-            121-step window (31: 0.757 / 0.608; 241: 0.868 / 0.842), test accuracy 0.916 / 0.887;
-            the best Eq. 1 configuration's k-means reaches 0.54-0.73 over its restarts.
+            Salamander dev seeds 1000 / 1001: stage-2 agreement with the media 0.854 / 0.822 at a
+            121-step window (31: 0.757 / 0.608; 241: 0.868 / 0.842), where the best Eq. 1
+            configuration's k-means reaches 0.54-0.73 over its restarts. Dev seeds 1000-1003 (one
+            restart, 3 rounds, ``switch_rate=0.01``, ``viterbi_temperature=0.1``): mean test
+            accuracy 0.897 at 121, 0.907 at 181, 0.905 at 241; more restarts keep the same
+            partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.897.
+            A mode that changes a gain around a zero-mean state leaves no bias: toy-switching stays
+            near chance (0.56 at a 21-step window, the tests' small budget).
         residual_window: transitions in the centred window of ``partition_input="residual"``.
         primitive_width, primitive_depth: hidden width / layers of each primitive.
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
@@ -275,7 +279,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eq1_epochs: float = 60.0,
         eq1_window: int = 1,
         partition_input: str = "eq1",
-        residual_window: int = 121,
+        residual_window: int = 181,
         primitive_width: int = 128,
         primitive_depth: int = 2,
         primitive_epochs: float = 40.0,

@@ -2,14 +2,14 @@
 
 One forward model ``f(o, a) -> o'`` is trained on every offline transition. Where the dynamics
 switch, it explains each mode only on average, so its residual ``r_t = y_t - f(x_t)`` on the error
-dims carries a mode-specific bias (on salamander, drag and buoyancy in water against contact on land).
-A single transition's residual is mostly noise and the gait's phase; its mean over a centred window
-of ``window`` transitions within the episode is the bias. The features are that mean of
-``[r, |r|]`` per transition (the absolute value keeps a mode that only widens the residual), each
-standardised, reduced to ``RESIDUAL_COMPONENTS`` principal components, then clustered by k-means as
-the paper clusters z. Unlike Eq. 1's z, a split of the input space (a gait, a region) leaves no
-bias for the window to find, since the monolithic model fits it; a medium that changes the outcome
-of the same input does.
+dims carries a mode-specific bias (on salamander, drag and buoyancy in water against contact on
+land). A single transition's residual is mostly noise and the gait's phase; its mean over a centred
+window of ``window`` transitions within the episode (181 by default; modes there last ~170 steps) is
+the bias. The features are that mean of ``[r, |r|]`` per transition (the absolute value keeps a mode
+that only widens the residual), each standardised, reduced to ``RESIDUAL_COMPONENTS`` principal
+components, then clustered by k-means as the paper clusters z. Unlike Eq. 1's z, a split of the
+input space (a gait, a region) leaves no bias for the window to find, since the monolithic model
+fits it; a medium that changes the outcome of the same input does.
 """
 
 from __future__ import annotations
