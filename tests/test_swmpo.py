@@ -537,3 +537,20 @@ def test_residual_partition_input_clusters_each_transitions_own_residual_feature
     feats = residual_features(x, y, std.error_dims, off.starts, 21, model.primitive_width, model.primitive_depth,
                               model._steps(model.primitive_epochs, len(off), 1), model.batch_size, model.lr, 0)
     np.testing.assert_array_equal(model.stage_labels_["offline"]["kmeans"], kmeans_modes(feats, 2, 0)[0])
+
+
+def test_repartition_features_read_which_primitive_explains_the_neighbourhood():
+    """Per step the wrong primitive is often the better one (heavy-tailed errors) and the overall
+    error level drifts; over a window the mode's own primitive is better, whatever the level."""
+    from methods.swmpo.residual import repartition_features
+
+    rng = np.random.default_rng(1)
+    mode = (np.arange(2000) // 100) % 2
+    level = np.exp(np.sin(np.arange(2000) / 37.0))  # how hard the neighbourhood is, for both primitives
+    errors = level[:, None] * rng.exponential(1.0, (2000, 2))
+    errors[np.arange(2000), mode] *= 0.5
+    starts = np.array([0, 1000, 2000])
+    assert matched_accuracy(mode, np.argmin(errors, axis=1)) < 0.7
+    feats = repartition_features(errors, starts, 41)
+    np.testing.assert_allclose(feats.sum(axis=1), 0, atol=1e-9)
+    assert matched_accuracy(mode, kmeans_modes(feats, 2, 0)[0]) > 0.9

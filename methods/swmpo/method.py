@@ -75,7 +75,7 @@ from methods.swmpo.partition import choose_n_modes, kmeans_modes
 from methods.swmpo.primitives import StackedMLP, error_matrix, train_primitives, transition_errors
 from methods.swmpo.pruning import default_eps, prune_labels
 from methods.swmpo.render import format_fsm
-from methods.swmpo.residual import residual_features
+from methods.swmpo.residual import repartition_features, residual_features
 from methods.swmpo.synthesis import active_labels, fit_predicates, label_by_primitives, mask_errors
 
 
@@ -152,7 +152,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.897.
             A mode that changes a gain around a zero-mean state leaves no bias: toy-switching stays
             near chance (0.56 at a 21-step window, the tests' small budget).
-        residual_window: transitions in the centred window of ``partition_input="residual"``.
+        residual_window: transitions in the centred window of ``partition_input="residual"`` and
+            of ``repartition_rounds``.
+        repartition_rounds: after the primitives on the stage-2 partition, this many times:
+            k-means on the centred-window mean of their log errors (``residual`` module) gives a
+            new partition and the primitives are trained afresh on it (choice, not in the paper),
+            before the hard-EM rounds. Salamander dev seeds 1000-1003 (``partition_input=
+            "residual"``, the settings above): mean test accuracy 0.907 -> 0.922 with one round,
+            0.918 with two; labelling by the window's best primitive instead of k-means 0.907.
         primitive_width, primitive_depth: hidden width / layers of each primitive.
         primitive_epochs: budget of the primitives on the k-means partition, in passes over the
             offline transitions (each step draws ``batch_size`` rows per mode).
@@ -242,6 +249,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "eq1_window": "[1, inf)",
         "partition_input": set(PARTITION_INPUTS),
         "residual_window": "[1, inf)",
+        "repartition_rounds": "[0, inf)",
         "primitive_width": "[1, inf)",
         "primitive_depth": "[0, inf)",
         "primitive_epochs": "(0, inf)",
@@ -280,6 +288,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eq1_window: int = 1,
         partition_input: str = "eq1",
         residual_window: int = 181,
+        repartition_rounds: int = 0,
         primitive_width: int = 128,
         primitive_depth: int = 2,
         primitive_epochs: float = 40.0,
@@ -344,6 +353,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.eq1_window = eq1_window
         self.partition_input = partition_input
         self.residual_window = residual_window
+        self.repartition_rounds = repartition_rounds
         self.primitive_width = primitive_width
         self.primitive_depth = primitive_depth
         self.primitive_epochs = primitive_epochs
@@ -412,6 +422,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                                seed)
         dims = self.standardiser_.error_dims
         errors = transition_errors(net, x, y, dims=dims)
+        for _ in range(self.repartition_rounds):
+            labels, _ = kmeans_modes(repartition_features(errors, off.starts, int(self.residual_window)), k, seed)
+            net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
+                                   self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr, seed)
+            errors = transition_errors(net, x, y, dims=dims)
         for r in range(self.refine_rounds):
             labels = self._assign(errors, labels, k, off, y_id.shape[1])
             net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),

@@ -10,6 +10,10 @@ that only widens the residual), each standardised, reduced to ``RESIDUAL_COMPONE
 components, then clustered by k-means as the paper clusters z. Unlike Eq. 1's z, a split of the
 input space (a gait, a region) leaves no bias for the window to find, since the monolithic model
 fits it; a medium that changes the outcome of the same input does.
+
+``repartition_features`` (``repartition_rounds``; choice, not in the paper) reads the same window
+over the primitives' log errors once primitives exist: k-means on it re-partitions the transitions
+by which primitive explains their neighbourhood best, and the primitives are trained afresh on that.
 """
 
 from __future__ import annotations
@@ -39,3 +43,10 @@ def residual_features(inputs: np.ndarray, targets: np.ndarray, dims: tuple[int, 
     feats = (feats - feats.mean(axis=0)) / np.maximum(feats.std(axis=0), 1e-9)
     n_comp = min(RESIDUAL_COMPONENTS, feats.shape[1], len(feats))
     return PCA(n_comp, random_state=seed).fit_transform(feats)
+
+
+def repartition_features(errors: np.ndarray, starts: np.ndarray, window: int) -> np.ndarray:
+    """(N, M) primitive errors -> (N, M) centred-window mean log errors, each row less its mean (so
+    only how the primitives compare counts, not how hard the neighbourhood is to predict)."""
+    feats = window_mean(np.log(errors + 1e-12), starts, window, centred=True)
+    return feats - feats.mean(axis=1, keepdims=True)
