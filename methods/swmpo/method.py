@@ -142,14 +142,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             salamander the partition SWMPO finds switches every ~4.5 steps, half the 8-10 step
             gait cycle (2-2.5 Hz at dt 0.05 s): it splits the cycle's phases, not the media.
         partition_input: what stage 2 clusters: ``"eq1"`` (the paper's z) or ``"residual"`` (the
-            windowed residuals of one forward model of every primitive's shape trained on all
+            windowed residuals of one forward model of the primitives' shape trained on all
             offline transitions for ``primitive_epochs``; stage 2 above, ``residual`` module).
             Salamander dev seeds 1000 / 1001: stage-2 agreement with the media 0.854 / 0.822 at a
             121-step window (31: 0.757 / 0.608; 241: 0.868 / 0.842), where the best Eq. 1
             configuration's k-means reaches 0.54-0.73 over its restarts. Dev seeds 1000-1003 (one
             restart, 3 rounds, ``switch_rate=0.01``, ``viterbi_temperature=0.1``): mean test
             accuracy 0.897 at 121, 0.907 at 181, 0.905 at 241; more restarts keep the same
-            partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.897.
+            partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.892.
             A mode that changes a gain around a zero-mean state leaves no bias: toy-switching stays
             near chance (0.56 at a 21-step window, the tests' small budget).
         residual_window: transitions in the centred window of ``partition_input="residual"`` and
