@@ -19,3 +19,5 @@ lidar-racing:
   num_em_iters: 94
 bipedal-hardcore:
   # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
+cheetah-terrain:
+  # bench tune: study arhmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3798 (the code's defaults)

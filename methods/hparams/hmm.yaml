@@ -26,3 +26,5 @@ bipedal-hardcore:
   n_restarts: 1
 salamander:
   # bench tune: study hmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8273 (the code's defaults)
+cheetah-terrain:
+  # bench tune: study hmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3565 (the code's defaults)
