@@ -31,3 +31,11 @@ salamander:
   n_restarts: 4
   primitive_epochs: 52.692990979813814
   z_dim: 3
+lidar-racing:
+  # bench tune: study swmpo-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5710
+  beta: 0.013981961408994055
+  eps_quantile: 0.09049441187439189
+  eq1_epochs: 80.27633760716438
+  n_restarts: 4
+  primitive_epochs: 52.692990979813814
+  z_dim: 3
