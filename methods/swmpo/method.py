@@ -416,17 +416,18 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         kmeans_labels = labels.copy()
         lap("partition")
 
-        # 3. primitives, then hard-EM refinement
-        net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
-                               self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr,
-                               seed)
+        # 3. primitives (afresh after each repartition round), then hard-EM refinement
         dims = self.standardiser_.error_dims
-        errors = transition_errors(net, x, y, dims=dims)
-        for _ in range(self.repartition_rounds):
-            labels, _ = kmeans_modes(repartition_features(errors, off.starts, int(self.residual_window)), k, seed)
+
+        def fresh(labels: np.ndarray) -> tuple[StackedMLP, np.ndarray]:
             net = train_primitives(x, y, labels, k, self.primitive_width, self.primitive_depth,
                                    self._steps(self.primitive_epochs, len(off), k), self.batch_size, self.lr, seed)
-            errors = transition_errors(net, x, y, dims=dims)
+            return net, transition_errors(net, x, y, dims=dims)
+
+        net, errors = fresh(labels)
+        for _ in range(self.repartition_rounds):
+            labels, _ = kmeans_modes(repartition_features(errors, off.starts, int(self.residual_window)), k, seed)
+            net, errors = fresh(labels)
         for r in range(self.refine_rounds):
             labels = self._assign(errors, labels, k, off, y_id.shape[1])
             net = train_primitives(x, y, labels, k, steps=self._steps(self.refine_epochs, len(off), k),
