@@ -162,13 +162,21 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     path.parent.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = JournalStorage(JournalFileBackend(str(path)))
-    sampler = optuna.samplers.TPESampler(seed=0)
     # Loading an existing study writes nothing (create_study(load_if_exists=True) appends a record
     # to the journal each time), so reading a committed study leaves its file as committed.
     if path.stem in {s.study_name for s in storage.get_all_studies()}:
-        study = optuna.load_study(study_name=path.stem, storage=storage, sampler=sampler)
+        study = optuna.load_study(study_name=path.stem, storage=storage)
     else:
-        study = optuna.create_study(study_name=path.stem, storage=storage, direction="maximize", sampler=sampler)
+        study = optuna.create_study(study_name=path.stem, storage=storage, direction="maximize")
+    # A trial still RUNNING at load time was cut off (one process runs a study): it is closed as
+    # FAIL, out of the count, and its values are queued again, so the resumed study goes on where
+    # it stopped and reads back the seeds that trial had finished (they are records).
+    for stale in [t for t in study.trials if t.state == optuna.trial.TrialState.RUNNING]:
+        study.tell(stale.number, state=optuna.trial.TrialState.FAIL)
+        study.enqueue_trial(stale.params)
+    # Seeded by the trials so far: a fixed seed would restart the sampler's random stream on every
+    # resume and propose the first session's values again; a fresh study still starts at seed 0.
+    study.sampler = optuna.samplers.TPESampler(seed=len(study.trials))
     setup = {"seeds": list(seeds), "profile": profile, "objective": OBJECTIVE, "search_space": space}
     if study.user_attrs.get("setup", setup) != setup:
         raise ValueError(f"study {path} was run with other seeds, profile or search space; "

@@ -130,3 +130,30 @@ def test_cli_writes_the_yaml_only_after_every_study_of_the_call(tmp_path, hmm_ya
     written = yaml.safe_load(hmm_yaml.read_text())
     assert written["toy-switching"]["n_iter"] == written["three-mode"]["n_iter"] == 33
     assert capsys.readouterr().out.count("written to") == 2
+
+
+def _trial_values(lines):
+    return [json.loads(line.split(" ", 6)[-1]) for line in lines]
+
+
+def test_a_resumed_study_proposes_new_values_and_finishes_a_cut_off_trial(tmp_path, hmm_yaml):
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    results, studies = tmp_path / "runs", tmp_path / "studies"
+    lines = []
+    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000,), results, studies, progress=lines.append)
+    # Resumed in a new call, the sampler does not restart its stream: trial 2 is not trial 1 again.
+    tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    values = _trial_values(lines)
+    assert len(values) == 3 and values[2] != values[1]
+    # A trial cut off mid-way (the process killed) stays RUNNING in the journal; the next call
+    # closes it as failed and runs its values first, so the budget counts finished trials only.
+    storage = JournalStorage(JournalFileBackend(str(first.path)))
+    study = optuna.load_study(study_name=first.path.stem, storage=storage)
+    cut = tune.suggest(study.ask(), tune.search_space("hmm"))
+    resumed = tune.tune("hmm", "toy-switching", 4, "smoke", (1000,), results, studies, progress=lines.append)
+    assert resumed.n_trials == 4 and _trial_values(lines)[3] == cut
+    states = [t.state for t in optuna.load_study(study_name=first.path.stem, storage=storage).trials]
+    assert states.count(optuna.trial.TrialState.FAIL) == 1 and optuna.trial.TrialState.RUNNING not in states
