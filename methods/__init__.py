@@ -39,7 +39,7 @@ register(MethodSpec("swmpo", "methods.swmpo:SWMPO", capabilities=("modes", "cont
                     added_params={"error_dims": None, "refine_assign": "error", "switch_rate": None,
                                   "synthesis_data": "active", "eq1_window": 1,
                                   "restart_select": "error", "partition_input": "eq1", "residual_window": 181,
-                                  "repartition_rounds": 0},
+                                  "repartition_rounds": 0, "history": 1},
                     description="SWMPO: soft modes, primitives, pruned FSM; control: MBPO in the FSM"))
 register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
                     description="Stable-Baselines3 SAC on the real env (model-free)"))

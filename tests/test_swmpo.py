@@ -554,3 +554,62 @@ def test_repartition_features_read_which_primitive_explains_the_neighbourhood():
     feats = repartition_features(errors, starts, 41)
     np.testing.assert_allclose(feats.sum(axis=1), 0, atol=1e-9)
     assert matched_accuracy(mode, kmeans_modes(feats, 2, 0)[0]) > 0.9
+
+
+def test_history_embeds_the_latest_differences_within_the_episode():
+    from methods.swmpo.history import embed, embedded_error_dims, embedded_input_dims
+
+    obs = np.array([[1.0, 10.0], [2.0, 30.0], [4.0, 60.0], [7.0, 100.0]])
+    out = embed(obs, 3)
+    np.testing.assert_array_equal(out[:, :2], obs)
+    np.testing.assert_array_equal(out[:, 2:4], [[0, 0], [1, 20], [2, 30], [3, 40]])  # d_t
+    np.testing.assert_array_equal(out[:, 4:], [[0, 0], [0, 0], [1, 20], [2, 30]])  # d_{t-1}
+    assert embed(obs, 1).shape == obs.shape
+    # obs_dims read each dim with its differences; error_dims default to the raw dims.
+    assert embedded_input_dims([1], 2, 3) == [1, 3, 5] and embedded_input_dims(None, 2, 3) is None
+    assert embedded_error_dims(None, 2, 3) == [0, 1] and embedded_error_dims(None, 2, 1) is None
+    assert embedded_error_dims([1], 2, 3) == [1]
+    with pytest.raises(ValueError, match="obs_dims must be observation dims in \\[0, 2\\)"):
+        embedded_input_dims([2], 2, 3)
+
+
+_AR2 = ((1.2, -0.8), (2 / 15, 0.8))  # equal variance and lag-1 correlation: one step cannot tell them apart
+
+
+def _ar2_episode(rng, n=400, segment=50):
+    modes = np.repeat(rng.permutation(np.arange(n // segment) % 2), segment)
+    y = np.zeros(n + 1)
+    y[:2] = rng.normal(0, 2.2, 2)
+    for t in range(1, n):
+        a1, a2 = _AR2[modes[t]]
+        y[t + 1] = a1 * y[t] + a2 * y[t - 1] + rng.normal()
+    return Episode.from_arrays(y[:, None], np.zeros((n, 0)), np.zeros(n), np.zeros(n, bool), np.zeros(n, bool),
+                               np.append(modes, modes[-1]))
+
+
+def test_history_identifies_modes_that_one_observation_cannot():
+    """Two AR(2) modes with the same one-step statistics: (y_t, y_{t+1}) has one distribution in
+    both, so the paper's primitives are at chance; with y_t - y_{t-1} they are exact models."""
+    rng = np.random.default_rng(0)
+    offline, test = [_ar2_episode(rng) for _ in range(12)], [_ar2_episode(rng) for _ in range(4)]
+    dataset = ModeDataset([e.without_labels() for e in offline], [], 2)
+    true = np.concatenate([e.transition_modes for e in test])
+    accuracy = {}
+    for history in (1, 2):
+        model = SWMPO(seed=0, history=history, primitive_depth=0, **TINY).fit(dataset)
+        pred = np.concatenate([model.predict_modes(e.without_labels()) for e in test])
+        assert len(pred) == len(true)
+        accuracy[history] = matched_accuracy(true, pred)
+    assert accuracy[1] < 0.65 and accuracy[2] > 0.85, accuracy
+    assert model.fsm_.standardiser.error_dims == (0,)  # errors on y's change only, not the lag's
+
+
+def test_history_is_a_modes_task_choice():
+    from bench.hparams import HParamError, resolve
+
+    assert resolve("swmpo", "pointmass", {"history": 2})["history"] == 2
+    assert "history" not in resolve("swmpo", "pointmass", {"history": 2}, task="control")
+    with pytest.raises(HParamError, match="history must be"):
+        resolve("swmpo", "pointmass", {"history": 0})
+    with pytest.raises(ValueError, match="modes task"):
+        SWMPO(history=2)._init_world_model(None, None)

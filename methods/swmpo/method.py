@@ -28,6 +28,9 @@
     ``obs_dims`` restricts what the networks read (not what they predict): on PointMass the
     positions carry no dynamics, and primitives that read them learnt each mode only where the
     offline layouts put it (best-primitive labels on the held-out layout 0.959 -> 0.993).
+    ``history`` > 1 (choice, not in the paper; modes task only) runs every stage on a delay
+    embedding of the observation, ``[o_t, o_t - o_{t-1}, ...]`` (``history`` module), for envs
+    whose observation hides part of the state.
     4. ``pruning``: eps (given, or derived from the errors between primitives) and the
        pruned offline partition, reported in ``run_info``.
     5. ``synthesis``: on ``dataset.active`` (the protocol's unlabelled active-variant budget; the
@@ -64,6 +67,7 @@ from methods.swmpo.control import FSMWorldModel
 from methods.swmpo.decoding import DECODERS, chain_nll, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser
 from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
+from methods.swmpo.history import embed_dataset, embed_episode, embedded_error_dims, embedded_input_dims
 from methods.swmpo.mode_inference import (
     ModeInferenceResult,
     encoder_inputs,
@@ -152,6 +156,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.892.
             A mode that changes a gain around a zero-mean state leaves no bias: toy-switching stays
             near chance (0.56 at a 21-step window, the tests' small budget).
+        history: observations each transition reads (1: the paper's o_t); h > 1 appends the
+            h - 1 latest differences ``o_t - o_{t-1}``, ... (``history`` module; modes task only:
+            the FSM world model steps on the env's own observation). ``obs_dims`` and
+            ``error_dims`` keep indexing the raw observation.
         residual_window: transitions in the centred window of ``partition_input="residual"`` and
             of ``repartition_rounds``.
         repartition_rounds: after the primitives on the stage-2 partition, this many times:
@@ -236,7 +244,8 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         seed: seeds every stage.
     """
 
-    task_params = {"control": CONTROL_PARAMS}
+    # history: a modes-task choice; a control run keeps the env's own observation (and ignores it).
+    task_params = {"control": CONTROL_PARAMS, "modes": ("history",)}
     param_constraints = {
         **ModelBasedSAC.param_constraints,
         "n_modes": (None, {"auto"}, "[1, inf)"),
@@ -250,6 +259,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "partition_input": set(PARTITION_INPUTS),
         "residual_window": "[1, inf)",
         "repartition_rounds": "[0, inf)",
+        "history": "[1, inf)",
         "primitive_width": "[1, inf)",
         "primitive_depth": "[0, inf)",
         "primitive_epochs": "(0, inf)",
@@ -289,6 +299,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         partition_input: str = "eq1",
         residual_window: int = 181,
         repartition_rounds: int = 0,
+        history: int = 1,
         primitive_width: int = 128,
         primitive_depth: int = 2,
         primitive_epochs: float = 40.0,
@@ -354,6 +365,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         self.partition_input = partition_input
         self.residual_window = residual_window
         self.repartition_rounds = repartition_rounds
+        self.history = history
         self.primitive_width = primitive_width
         self.primitive_depth = primitive_depth
         self.primitive_epochs = primitive_epochs
@@ -486,7 +498,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
 
     def fit(self, dataset: ModeDataset) -> SWMPO:
         with single_threaded():
-            return self._fit(dataset)
+            return self._fit(embed_dataset(dataset, int(self.history)))
 
     def _fit(self, dataset: ModeDataset) -> SWMPO:
         if self.decode not in DECODERS:
@@ -501,7 +513,9 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             clock = now
 
         off = Transitions.of(dataset.offline)
-        std = Standardiser.fit(off.obs, off.act, off.nxt, self.obs_dims, self.error_dims)
+        raw_dim, h = off.obs.shape[1] // int(self.history), int(self.history)
+        std = Standardiser.fit(off.obs, off.act, off.nxt, embedded_input_dims(self.obs_dims, raw_dim, h),
+                               embedded_error_dims(self.error_dims, raw_dim, h))
         self.standardiser_ = std
         x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
         y_id = std.error_part(y)  # what identifies the mode (Eq. 1's input and target)
@@ -579,7 +593,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
     # -- prediction ------------------------------------------------------------------------
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
-        obs, act, nxt = episode.transitions()
+        obs, act, nxt = embed_episode(episode, int(self.history)).transitions()
         if len(act) == 0:
             return np.zeros(0, dtype=np.int64)
         with single_threaded():
@@ -600,6 +614,9 @@ class SWMPO(ModeMethod, ModelBasedSAC):
 
     def _init_world_model(self, dataset: ModeDataset, env: Any) -> FSMWorldModel:
         """The FSM of the modes stages, fitted on the offline data only."""
+        if int(self.history) > 1:
+            raise ValueError("swmpo history > 1 is for the modes task: the FSM world model steps on the "
+                             "env's own observation")
         self.fit(dataset)
         self.synthesis_base_ = self._synthesis_base(dataset)
         self.resyntheses_: list[dict[str, Any]] = []
