@@ -9,6 +9,9 @@ default:
 pointmass:
   max_fit_seconds: 600.0
 salamander:
+  # bench tune: study rslds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093
+  n_restarts: 2
+  num_iters: 15
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
   # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
   # this budget with two processes on the box: 378-587 s a run, all ok; a third process pushed
