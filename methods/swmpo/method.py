@@ -159,7 +159,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         history: observations each transition reads (1: the paper's o_t); h > 1 appends the
             h - 1 latest differences ``o_t - o_{t-1}``, ... (``history`` module; modes task only:
             the FSM world model steps on the env's own observation). ``obs_dims`` and
-            ``error_dims`` keep indexing the raw observation.
+            ``error_dims`` keep indexing the raw observation. three-mode (a 1-D emission of a
+            2-D latent) dev seeds 1000-1003 with ``primitive_depth=0``: mean test accuracy 0.744
+            at history 3 (0.712 / 0.809 / 0.699 / 0.757); the default 0.434 / 0.524 on 1000 / 1001,
+            history 2 0.583 / 0.761, history 4 0.584 / 0.429.
         residual_window: transitions in the centred window of ``partition_input="residual"`` and
             of ``repartition_rounds``.
         repartition_rounds: after the primitives on the stage-2 partition, this many times:
