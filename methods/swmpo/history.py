@@ -52,11 +52,12 @@ def embedded_error_dims(dims: Sequence[int] | None, obs_dim: int, history: int) 
     """``error_dims`` stay the raw observation's indices; None means all of them, not the lags:
     the change of a lagged difference is fixed by the input, and the newest one's is the raw
     change less d_t, so they add no evidence about the mode."""
-    if dims is not None or history <= 1:
-        if dims is not None and history > 1:
-            _check("error_dims", dims, obs_dim)
+    if history <= 1:
         return None if dims is None else list(dims)
-    return list(range(obs_dim))
+    if dims is None:
+        return list(range(obs_dim))
+    _check("error_dims", dims, obs_dim)
+    return list(dims)
 
 
 def _check(name: str, dims: Sequence[int], obs_dim: int) -> None:
