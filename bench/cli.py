@@ -1,4 +1,4 @@
-"""``bench``: list, collect, diagnose, run, tune, leaderboard, report, show.
+"""``bench``: list, collect, diagnose, run, tune, merge, leaderboard, report, show.
 
 Bad input prints one line on stderr and exits 2, before anything is written.
 """
@@ -167,6 +167,22 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_merge(args: argparse.Namespace) -> int:
+    from bench import records
+
+    into = records.records_path(args.into).resolve()
+    for source in args.source:
+        path = records.records_path(source)
+        if not path.is_file():
+            raise UsageError(f"no records file {path}")
+        if path.resolve() == into:
+            raise UsageError(f"{source} is the destination itself")
+    summary = records.merge(args.source, args.into)
+    print(f"added {summary.added} records to {into}; skipped {summary.already_ok} of runs it holds ok "
+          f"and {summary.duplicate} it holds already")
+    return 0
+
+
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from bench.leaderboard import BOARDS, write
 
@@ -279,6 +295,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--studies", default="studies", help="folder of the Optuna journal files")
     p.add_argument("--no-write", action="store_true", help="report the best values without editing the YAML")
     p.set_defaults(func=cmd_tune)
+
+    p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")
+    p.add_argument("source", nargs="+", help="results folders to read (each holds a records.jsonl)")
+    p.add_argument("--into", default=DEFAULT_RESULTS, help="results folder to append to (created if absent)")
+    p.set_defaults(func=cmd_merge)
 
     p = sub.add_parser("leaderboard", help="write leaderboards/mode_id.csv and rl.csv from the records")
     p.add_argument("--results", default=DEFAULT_RESULTS)

@@ -114,3 +114,38 @@ def find(results_dir: str | Path, run_id: str) -> RunRecord | None:
         return None
     ok = [r for r in matches if r.status == "ok"]
     return (ok or matches)[-1]
+
+
+@dataclass
+class MergeSummary:
+    added: int = 0
+    already_ok: int = 0  # the run is recorded ok in the destination: its record there stands
+    duplicate: int = 0  # the same record (every field) is already in the destination
+
+
+def merge(sources: list[str | Path], into: str | Path) -> MergeSummary:
+    """Append to ``into`` the records of ``sources`` (results folders from other machines,
+    clones or shards) that it lacks, in source order, through ``append``.
+
+    Nothing recorded in ``into`` is rewritten: a run it holds ok keeps that record (a failed
+    source record of it is not added either), and a failure is added only once, so merging
+    the same folders twice adds nothing. A failed run later merged ok is read as ok, as a
+    resumed run is (``find``, the leaderboard's last record per seed)."""
+    held = load(into)
+    ok = {r.run_id for r in held if r.status == "ok"}
+    seen = {r.to_json() for r in held}
+    summary = MergeSummary()
+    for source in sources:
+        for record in load(source):
+            line = record.to_json()
+            if record.run_id in ok:
+                summary.already_ok += 1
+            elif line in seen:
+                summary.duplicate += 1
+            else:
+                append(record, into)
+                seen.add(line)
+                if record.status == "ok":
+                    ok.add(record.run_id)
+                summary.added += 1
+    return summary

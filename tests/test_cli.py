@@ -44,6 +44,7 @@ def test_list_json():
     (["collect", "--env", "pointmass", "--profile", "huge"], "unknown profile"),
     (["collect", "--env", "toy-switching", "--seed", "-1"], "non-negative"),
     (["show", "no-such-run"], "no run"),
+    (["merge", "no-such-folder"], "no records file"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):

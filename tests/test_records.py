@@ -94,3 +94,32 @@ def test_find_prefers_the_last_ok_record_and_accepts_a_unique_prefix(tmp_path):
     assert records.find(tmp_path, "bbb-2").info == {"n": 5}  # no ok: the last record
     assert records.find(tmp_path, "aa").info == {"n": 2} and records.find(tmp_path, "b").info == {"n": 5}
     assert records.find(tmp_path, "ccc") is None
+
+
+def test_merge_adds_what_the_destination_lacks_and_rewrites_nothing(tmp_path):
+    src, dst = tmp_path / "src", tmp_path / "dst"
+    records.append(_record("kept", info={"n": 1}), dst)
+    records.append(_record("retry", "failed"), dst)
+    before = records.records_path(dst).read_text()
+    for run_id, status, n in (("kept", "ok", 2), ("kept", "failed", 3), ("retry", "ok", 4),
+                              ("new", "failed", 5), ("new", "failed", 5), ("other", "ok", 6)):
+        records.append(_record(run_id, status, info={"n": n}), src)
+    summary = records.merge([src], dst)
+    assert (summary.added, summary.already_ok, summary.duplicate) == (3, 2, 1)
+    assert records.records_path(dst).read_text().startswith(before)  # appended, never rewritten
+    assert records.find(dst, "kept").info == {"n": 1}  # the destination's ok record stands
+    assert records.find(dst, "retry").info == {"n": 4} and records.find(dst, "new").status == "failed"
+    assert records.completed_ids(dst) == {"kept", "retry", "other"}
+    after = records.records_path(dst).read_text()
+    again = records.merge([src], dst)  # merging twice adds nothing
+    assert again.added == 0 and records.records_path(dst).read_text() == after
+
+
+def test_merge_reads_several_sources_in_order_into_a_new_folder(tmp_path):
+    for name, n in (("a", 1), ("b", 2)):
+        records.append(_record("same", info={"n": n}), tmp_path / name)
+        records.append(_record(name), tmp_path / name)
+    summary = records.merge([tmp_path / "a", tmp_path / "b"], tmp_path / "new" / "all")
+    assert summary.added == 3 and summary.already_ok == 1
+    assert [r.run_id for r in records.load(tmp_path / "new" / "all")] == ["same", "a", "b"]
+    assert records.find(tmp_path / "new" / "all", "same").info == {"n": 1}
