@@ -39,3 +39,11 @@ lidar-racing:
   n_restarts: 4
   primitive_epochs: 52.692990979813814
   z_dim: 3
+bipedal-hardcore:
+  # bench tune: study swmpo-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5104
+  beta: 0.04074144654166233
+  eps_quantile: 0.09768107882805704
+  eq1_epochs: 117.8618342232764
+  n_restarts: 4
+  primitive_epochs: 67.94951385300342
+  z_dim: 4
