@@ -10,6 +10,7 @@ pointmass:
   num_iters: 15
   max_fit_seconds: 600.0
 salamander:
+  # bench tune: study slds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.7402
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
   # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
   # this budget: 374-538 s a run, all ok).
