@@ -4,7 +4,9 @@ accuracy, mode timelines, SWMPO's FSM and probability of improvement.
 Every figure reads records only. Runs are grouped as on the leaderboard (``bench.leaderboard``):
 only ``ok`` runs count, a seed re-run under the same configuration keeps its last record, and
 a group is one (method, profile, configuration), labelled by its method and, where they differ
-from the current defaults, its settings (``leaderboard.row_settings``). Each function writes
+from the current defaults, its settings (``leaderboard.row_settings``); settings longer than
+``LABEL_CHARS`` are named by the configuration's id instead, the ``config`` column of the
+leaderboard and the report's tables, which spell them out. Each function writes
 PNGs into ``out_dir`` and returns their paths (none where the records hold nothing to draw);
 the same records give the same files.
 """
@@ -23,13 +25,19 @@ import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from bench import stats
+from bench import hparams, stats
 from bench.leaderboard import config_hash, row_settings
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}
 REPS = 1000  # bootstrap resamples, as the leaderboard's intervals
 _PNG = {"Software": None}  # no version string in the file: same records, same bytes
+LABEL_CHARS = 40  # longer settings would crowd the panels beside them off the figure
+
+
+def config_id(record: RunRecord) -> str:
+    """The leaderboard's ``config`` of the record's hyperparameters."""
+    return config_hash(hparams.canonical(record.method, record.params))
 
 
 def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
@@ -37,14 +45,14 @@ def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
     keep: dict[tuple, RunRecord] = {}
     for r in records:
         if r.status == "ok" and r.task == task:
-            keep[(r.env, r.method, r.profile, config_hash(r.params), r.seed)] = r
+            keep[(r.env, r.method, r.profile, config_id(r), r.seed)] = r
     return list(keep.values())
 
 
 def group_label(record: RunRecord, with_profile: bool = False) -> str:
     label, settings = record.method, row_settings(record)
     if settings not in ("?", "default"):
-        label += f" [{settings}]"
+        label += f" [{settings}]" if len(settings) <= LABEL_CHARS else f" [config {config_id(record)}]"
     return f"{label} ({record.profile})" if with_profile else label
 
 
@@ -55,7 +63,7 @@ def groups(records: Sequence[RunRecord], with_profile: bool | None = None) -> di
         with_profile = len({r.profile for r in records}) > 1
     by_key: dict[tuple, list[RunRecord]] = defaultdict(list)
     for r in records:
-        by_key[(r.method, r.profile, config_hash(r.params))].append(r)
+        by_key[(r.method, r.profile, config_id(r))].append(r)
     out: dict[str, list[RunRecord]] = {}
     for key in sorted(by_key):
         rs = sorted(by_key[key], key=lambda r: r.seed)

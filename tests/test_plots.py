@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bench import plots, records, stats
+from bench import leaderboard, plots, records, stats
 from bench.harness import make_specs, run_one
 from bench.records import RunRecord
 
@@ -117,6 +117,17 @@ def test_groups_follow_the_leaderboard():
     groups = plots.groups(plots.latest_ok(recs, "modes"))
     assert list(groups) == ["hmm", "hmm [decode=filter]"]
     assert [r.metrics["levenshtein_accuracy"] for r in groups["hmm"]] == [0.2, 0.8]  # a re-run keeps its last
+
+
+def test_long_settings_are_labelled_by_the_leaderboards_config_id(tmp_path):
+    long = ";".join(f"knob_{k}={k}" for k in range(8))
+    recs = [record("hmm", "pointmass", 0, settings="decode=filter", metrics={"levenshtein_accuracy": 0.5}),
+            record("hmm", "pointmass", 0, settings=long, metrics={"levenshtein_accuracy": 0.6})]
+    for r in recs:
+        records.append(r, tmp_path)
+    config = leaderboard.table("modes", tmp_path).set_index("settings")["config"]
+    assert list(plots.groups(plots.latest_ok(recs, "modes"))) == [
+        "hmm [config " + config[long] + "]", "hmm [decode=filter]"]
 
 
 def test_reward_band_is_the_bootstrap_interval_of_the_mean():
