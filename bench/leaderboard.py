@@ -52,6 +52,12 @@ def config_hash(params: dict) -> str:
     return hashlib.sha256(json.dumps(params, sort_keys=True).encode()).hexdigest()[:8]
 
 
+def config_id(record: records.RunRecord) -> str:
+    """A run's ``config``: the id of its hyperparameters less the added ones it ran at their
+    earlier value (``hparams.canonical``), so such runs share a row with the runs before them."""
+    return config_hash(hparams.canonical(record.method, record.params))
+
+
 def _reference(method: str) -> str:
     """The method's ``MethodSpec.reference`` (``""`` for a method under evaluation or one no
     longer registered)."""
@@ -139,7 +145,7 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
 
     def key(r: records.RunRecord) -> dict:
         return {"env": r.env, "method": r.method, "profile": r.profile,
-                "config": config_hash(hparams.canonical(r.method, r.params)),
+                "config": config_id(r),
                 "settings": row_settings(r, labels), "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]

@@ -25,19 +25,14 @@ import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from bench import hparams, stats
-from bench.leaderboard import config_hash, row_settings
+from bench import stats
+from bench.leaderboard import config_id, row_settings
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}
 REPS = 1000  # bootstrap resamples, as the leaderboard's intervals
 _PNG = {"Software": None}  # no version string in the file: same records, same bytes
 LABEL_CHARS = 40  # longer settings would crowd the panels beside them off the figure
-
-
-def config_id(record: RunRecord) -> str:
-    """The leaderboard's ``config`` of the record's hyperparameters."""
-    return config_hash(hparams.canonical(record.method, record.params))
 
 
 def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
