@@ -120,6 +120,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from bench import tune
+    from bench.executors import check_executor
 
     check_profile(args.profile)
     if args.dev_seeds is not None and args.dev_seeds < 1:
@@ -127,13 +128,17 @@ def cmd_tune(args: argparse.Namespace) -> int:
     seeds = tuple(args.seed) if args.seed else \
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
+    check_executor(args.executor)
+    if args.workers < 1:
+        raise UsageError("--workers must be at least 1")
     for method in args.method:  # validate everything before the first trial
         suite.methods().spec(method)
         tune.search_space(method)
     for env in args.env:
         suite.envs().spec(env)
     results = [tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
-                         progress=lambda line: print(line, flush=True))
+                         progress=lambda line: print(line, flush=True), executor=args.executor,
+                         workers=args.workers)
                for env in args.env for method in args.method]
     # Written once every study has run: a YAML edited mid-call would make the later trials' records dirty.
     for result in results:
@@ -294,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", default="results/tune", help="records of the trials' runs")
     p.add_argument("--studies", default="studies", help="folder of the Optuna journal files")
     p.add_argument("--no-write", action="store_true", help="report the best values without editing the YAML")
+    p.add_argument("--workers", type=int, default=1, help="a trial's seeds run this many at once (default 1)")
+    p.add_argument("--executor", default="local", help="local (default) or ray")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")

@@ -17,7 +17,8 @@ best is never below the untuned configuration on the same seeds. Fairness is by 
 (``bench tune --method a --method b`` gives each the same N and seeds). The study lives in an
 Optuna journal file (``<studies>/<method>-<env>-<profile>.journal``), so a second call with a
 larger N resumes it; its runs are ordinary records (``--results``), so a trial already run is
-read back, not re-run.
+read back, not re-run. Trials run one after another, as TPE's proposals learn from the trials
+before; ``workers`` runs a trial's seeds in parallel through an executor (``bench run``'s).
 The best values are written into the method's YAML under the env, with a comment naming the
 study (trials, seeds, best value); values equal to the code's defaults are dropped there, as
 the YAMLs hold only what differs.
@@ -126,28 +127,29 @@ def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> 
 
 
 def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: dict[str, Any],
-           results: Path) -> tuple[float, list[str]]:
-    """Mean objective over the seeds (a failed run scores 0) and the run ids used."""
-    from bench.harness import make_specs, prepare_data, run_one
+           results: Path, executor: str = "local", workers: int = 1) -> tuple[float, list[str]]:
+    """Mean objective over the seeds (a failed run scores 0) and the run ids used. The seeds not
+    yet recorded run through the executor (``workers`` of them at once), each recorded as it ends."""
+    from bench.executors import execute
+    from bench.harness import make_specs, prepare_data
 
     specs = make_specs([method], [env], list(seeds), profile, {f"{method}.{k}": v for k, v in values.items()},
                        ["modes"])
     done = {r.run_id: r for r in records.load(results) if r.status == "ok"}
-    prepare_data([s for s in specs if s.run_id not in done])
-    scores = []
-    for spec in specs:
-        record = done.get(spec.run_id)
-        if record is None:
-            record = run_one(spec)
-            records.append(record, results)
-        scores.append(record.metrics.get(OBJECTIVE, 0.0) if record.status == "ok" else 0.0)
+    todo = [s for s in specs if s.run_id not in done]
+    prepare_data(todo)
+    for record in execute(todo, executor, workers):
+        records.append(record, results)
+        done[record.run_id] = record
+    scores = [done[s.run_id].metrics.get(OBJECTIVE, 0.0) if done[s.run_id].status == "ok" else 0.0 for s in specs]
     return sum(scores) / len(scores), [s.run_id for s in specs]
 
 
 def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tuple[int, ...] = DEV_SEEDS,
          results: str | Path = "results/tune", studies: str | Path = "studies",
-         progress: Callable[[str], None] | None = None) -> StudyResult:
-    """Run (or resume) the study until it holds ``n_trials`` finished trials."""
+         progress: Callable[[str], None] | None = None, executor: str = "local", workers: int = 1) -> StudyResult:
+    """Run (or resume) the study until it holds ``n_trials`` finished trials. Trials run one after
+    another (each proposal learns from the last); ``workers`` > 1 runs a trial's seeds in parallel."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -190,7 +192,7 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
 
     def objective(trial: Any) -> float:
         values = suggest(trial, space)
-        value, run_ids = _score(method, env, profile, seeds, values, results)
+        value, run_ids = _score(method, env, profile, seeds, values, results, executor, workers)
         trial.set_user_attr("run_ids", run_ids)
         if progress:
             progress(f"{method} {env} trial {trial.number}: {OBJECTIVE} {value:.4f} {json.dumps(values)}")

@@ -45,6 +45,8 @@ def test_list_json():
     (["collect", "--env", "toy-switching", "--seed", "-1"], "non-negative"),
     (["show", "no-such-run"], "no run"),
     (["merge", "no-such-folder"], "no records file"),
+    (["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1", "--workers", "0"], "--workers"),
+    (["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1", "--executor", "slurm"], "unknown executor"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):

@@ -157,3 +157,26 @@ def test_a_resumed_study_proposes_new_values_and_finishes_a_cut_off_trial(tmp_pa
     assert resumed.n_trials == 4 and _trial_values(lines)[3] == cut
     states = [t.state for t in optuna.load_study(study_name=first.path.stem, storage=storage).trials]
     assert states.count(optuna.trial.TrialState.FAIL) == 1 and optuna.trial.TrialState.RUNNING not in states
+
+
+def test_a_trials_seeds_run_in_parallel_with_the_same_result(tmp_path, hmm_yaml, monkeypatch):
+    # --workers 2 runs both seeds of a trial at once (one process each); the study must see the
+    # same scores and record the same runs as the sequential study.
+    from bench import executors
+
+    seeds, calls, execute = (1000, 1001), [], executors.execute
+
+    def counted(specs, executor="local", workers=None):
+        calls.append((len(specs), workers))
+        return execute(specs, executor, workers)
+
+    serial = tune.tune("hmm", "toy-switching", 2, "smoke", seeds, tmp_path / "r1", tmp_path / "s1")
+    monkeypatch.setattr(executors, "execute", counted)
+    parallel = tune.tune("hmm", "toy-switching", 2, "smoke", seeds, tmp_path / "r2", tmp_path / "s2", workers=2)
+    assert calls == [(2, 2), (2, 2)]  # one pool per trial, both seeds in it
+    assert (parallel.best_value, parallel.best_params) == (serial.best_value, serial.best_params)
+    def scores(folder):
+        return {r.run_id: r.metrics[tune.OBJECTIVE] for r in records.load(folder)}
+
+    assert scores(tmp_path / "r2") == scores(tmp_path / "r1") and len(scores(tmp_path / "r2")) == 4
+    assert {r.seed for r in records.load(tmp_path / "r2")} == set(seeds)
