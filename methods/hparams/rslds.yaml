@@ -28,3 +28,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
   n_restarts: {type: int, low: 1, high: 3}
+lidar-racing:
+  # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995
+  n_restarts: 2
+  num_iters: 15

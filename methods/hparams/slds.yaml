@@ -24,3 +24,8 @@ lidar-racing:
   emission_variance: 0.013981961408994055
   n_restarts: 2
   num_iters: 27
+bipedal-hardcore:
+  # bench tune: study slds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5324
+  emission_variance: 0.0001043976602988657
+  n_restarts: 1
+  num_iters: 40
