@@ -117,7 +117,7 @@ def test_cli_writes_the_yaml_only_after_every_study_of_the_call(tmp_path, hmm_ya
     """A YAML edited between two studies of one call would make the later trials' records dirty."""
     seen = []
 
-    def fake(method, env, n_trials, profile, seeds, results, studies, progress=None):
+    def fake(method, env, n_trials, profile, seeds, results, studies, progress=None, executor="local", workers=1):
         seen.append(hmm_yaml.read_text())
         return tune.StudyResult(method, env, profile, n_trials, tuple(seeds), 0.5, {"n_iter": 33},
                                 tmp_path / f"{method}-{env}.journal")
