@@ -89,14 +89,21 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_run(args: argparse.Namespace) -> int:
-    from bench import records
-    from bench.executors import check_executor, execute
-    from bench.harness import make_specs, prepare_data, recorded_ok
+def check_execution(args: argparse.Namespace) -> None:
+    """``--executor`` and ``--workers`` of ``run`` and ``tune``."""
+    from bench.executors import check_executor
 
     check_executor(args.executor)
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be at least 1")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from bench import records
+    from bench.executors import execute
+    from bench.harness import make_specs, prepare_data, recorded_ok
+
+    check_execution(args)
     overrides = parse_overrides(args.set or [])
     specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task)
     results = Path(args.results)
@@ -120,7 +127,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def cmd_tune(args: argparse.Namespace) -> int:
     from bench import tune
-    from bench.executors import check_executor
 
     check_profile(args.profile)
     if args.dev_seeds is not None and args.dev_seeds < 1:
@@ -128,9 +134,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     seeds = tuple(args.seed) if args.seed else \
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
-    check_executor(args.executor)
-    if args.workers < 1:
-        raise UsageError("--workers must be at least 1")
+    check_execution(args)
     for method in args.method:  # validate everything before the first trial
         suite.methods().spec(method)
         tune.search_space(method)

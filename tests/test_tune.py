@@ -175,6 +175,7 @@ def test_a_trials_seeds_run_in_parallel_with_the_same_result(tmp_path, hmm_yaml,
     parallel = tune.tune("hmm", "toy-switching", 2, "smoke", seeds, tmp_path / "r2", tmp_path / "s2", workers=2)
     assert calls == [(2, 2), (2, 2)]  # one pool per trial, both seeds in it
     assert (parallel.best_value, parallel.best_params) == (serial.best_value, serial.best_params)
+
     def scores(folder):
         return {r.run_id: r.metrics[tune.OBJECTIVE] for r in records.load(folder)}
 
