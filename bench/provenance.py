@@ -15,14 +15,25 @@ TRACKED_PACKAGES = (
 )
 
 
+# Run records and tuning studies are data the suite itself appends to (a resumed `bench tune` writes its
+# journal before its first run), so changes under these paths do not make the code of a run "dirty".
+DATA_PATHS = ("records",)
+
+
 @functools.cache
 def git_commit() -> str:
-    root = Path(__file__).resolve().parent.parent
+    return describe_commit(Path(__file__).resolve().parent.parent)
+
+
+def describe_commit(root: Path) -> str:
+    """HEAD of the repository at ``root``, with ``-dirty`` when a tracked file outside DATA_PATHS has changed."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5)
-        commit = out.stdout.strip() or "unknown"
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        commit = git("rev-parse", "HEAD") or "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                    *(f":(exclude){p}" for p in DATA_PATHS))
         return commit + ("-dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
