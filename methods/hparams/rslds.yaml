@@ -18,6 +18,10 @@ salamander:
   # three of them past 600 s).
   max_fit_seconds: 300.0
 bipedal-hardcore:
+  # bench tune: study rslds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4610
+  emission_variance: 0.013981961408994055
+  n_restarts: 2
+  num_iters: 27
   # Seed 0 at the default (420 s, 20000 steps) hit the 900 s run limit (RunTimeout): the clock is
   # read only between 5-iteration chunks, and a chunk on 20000 steps of 24 dims and 4 modes
   # overshoots by minutes. Half the steps halve each iteration; 300 s leaves room for the chunk
