@@ -86,7 +86,8 @@ def provenance(recs: Sequence[RunRecord]) -> list[str]:
     if started:
         lines.append(f"- runs started between {started[0]} and {started[-1]}")
     lines.append(f"- wall time of all runs: {_hours(sum(r.wall_time_s for r in recs))}")
-    lines += ["", "Commits (records per commit; `-dirty`: uncommitted changes to tracked files outside `records/`):", ""]
+    lines += ["", "Commits (records per commit; `-dirty`: uncommitted changes to tracked files outside "
+              "`records/`):", ""]
     lines += [f"- `{c}`: {n}" for c, n in sorted(Counter(r.git_commit for r in recs).items())]
     versions: dict[str, list[str]] = defaultdict(list)
     for r in recs:
