@@ -1,4 +1,4 @@
-"""``bench``: list, collect, diagnose, run, tune, merge, leaderboard, report, show.
+"""``bench``: list, collect, diagnose, run, tune, merge, leaderboard, report, show, perf.
 
 Bad input prints one line on stderr and exits 2, before anything is written.
 """
@@ -98,24 +98,49 @@ def check_execution(args: argparse.Namespace) -> None:
         raise UsageError("--workers must be at least 1")
 
 
+def results_dir(path: str, option: str = "--results") -> Path:
+    """A results folder argument: it may not exist yet, but it may not be a file."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{option} {path} is a file; give a folder (its records go to {folder}/records.jsonl)")
+    return folder
+
+
+def _best_preset_hints(specs: list, presets_given: list[str]) -> list[str]:
+    """One line per (method, env) run without a preset whose env names a best preset."""
+    from bench.hparams import best_preset
+
+    if presets_given:
+        return []
+    lines, seen = [], set()
+    for spec in specs:
+        best = best_preset(spec.method, spec.env)
+        if best and not spec.preset and (spec.method, spec.env) not in seen:
+            seen.add((spec.method, spec.env))
+            lines.append(f"note: {spec.method} on {spec.env} runs its default configuration; the best known is "
+                         f"preset {best!r} (--preset best or --preset {best})")
+    return lines
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from bench import records
-    from bench.executors import execute
-    from bench.harness import make_specs, prepare_data, recorded_ok
+    from bench import estimate, records
+    from bench.executors import default_workers
+    from bench.harness import make_specs, pending, run_specs
 
     check_execution(args)
+    results = results_dir(args.results)
     overrides = parse_overrides(args.set or [])
-    specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task)
-    results = Path(args.results)
-    done = recorded_ok(results)
-    todo = [s for s in specs if s.run_id not in done]
+    specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task, args.preset)
+    todo, _ = pending(specs, results)
     skipped = len(specs) - len(todo)
     if skipped:
         print(f"skipping {skipped} run(s) already recorded ok in {records.records_path(results)}", file=sys.stderr)
-    prepare_data(todo, _progress)
+    for line in _best_preset_hints(specs, args.preset or []):
+        print(line, file=sys.stderr)
+    for line in estimate.describe(todo, estimate.earlier_records(results), args.workers or default_workers()):
+        print(line, file=sys.stderr)
     failed = 0
-    for record in _progress(execute(todo, args.executor, args.workers), total=len(todo), desc="runs", unit="run"):
-        records.append(record, results)
+    for record in run_specs(todo, results, args.executor, args.workers, _progress):
         failed += record.status != "ok"
         key = HEADLINE[record.task]
         score = record.metrics.get(key)
@@ -129,12 +154,13 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from bench import tune
 
     check_profile(args.profile)
-    if args.dev_seeds is not None and args.dev_seeds < 1:
-        raise UsageError("--dev-seeds must be at least 1")
+    if args.dev_seeds is not None and args.dev_seeds < tune.MIN_DEV_SEEDS:
+        raise UsageError(f"--dev-seeds must be at least {tune.MIN_DEV_SEEDS}")
     seeds = tuple(args.seed) if args.seed else \
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
     check_execution(args)
+    results_dir(args.results)
     for method in args.method:  # validate everything before the first trial
         suite.methods().spec(method)
         tune.search_space(method)
@@ -179,7 +205,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 def cmd_merge(args: argparse.Namespace) -> int:
     from bench import records
 
-    into = records.records_path(args.into).resolve()
+    into = records.records_path(results_dir(args.into, "--into")).resolve()
     for source in args.source:
         path = records.records_path(source)
         if not path.is_file():
@@ -195,6 +221,7 @@ def cmd_merge(args: argparse.Namespace) -> int:
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from bench.leaderboard import BOARDS, write
 
+    results_dir(args.results)
     shown = {"modes": ["env", "method", "profile", "reference", "n_seeds", "n_failed", "levenshtein_accuracy_mean",
                        "levenshtein_accuracy_std", "accuracy_mean", "fit_time_s_mean"],
              "control": ["env", "method", "profile", "n_seeds", "final_eval_return_iqm", "final_eval_return_mean",
@@ -215,6 +242,7 @@ def cmd_leaderboard(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from bench import report
 
+    results_dir(args.results)
     out = report.write(args.results, args.out) if args.out else report.write(args.results)
     print(f"wrote {out}")
     return 0
@@ -224,7 +252,7 @@ def cmd_show(args: argparse.Namespace) -> int:
     from bench import records
     from bench.hparams import method_class
 
-    record = records.find(args.results, args.run_id)
+    record = records.find(results_dir(args.results), args.run_id)
     if record is None:
         raise UsageError(f"no run {args.run_id!r} in {records.records_path(args.results)}")
     if args.dot or args.png:
@@ -241,7 +269,8 @@ def cmd_show(args: argparse.Namespace) -> int:
         return 0
     summary: dict[str, Any] = {k: getattr(record, k) for k in
                                ("run_id", "method", "env", "task", "seed", "profile", "status", "error",
-                                "metrics", "params", "settings", "wall_time_s", "started_at", "git_commit")}
+                                "metrics", "params", "preset", "settings", "wall_time_s", "started_at",
+                                "git_commit")}
     # The harness's diagnoses of a modes run (labels used after the fit only).
     summary |= {k: record.info[k] for k in ("stage_accuracy", "test_errors_by_switch_distance") if k in record.info}
     print(json.dumps(summary, indent=2, sort_keys=False))
@@ -285,6 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
     seeds(p)
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
                    help="override a hyperparameter (METHOD.KEY=VALUE targets one method)")
+    p.add_argument("--preset", action="append", metavar="NAME",
+                   help="a named configuration from the method's YAML; 'best': each env's best known "
+                        "(METHOD.NAME targets one method; --set still wins)")
     p.add_argument("--task", action="append", choices=list(CAPABILITIES),
                    help="run only this task (repeatable; default: every task each method has)")
     p.add_argument("--workers", type=int, help="parallel runs (default: the machine's cores)")
@@ -328,6 +360,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dot", action="store_true", help="print only the run's FSM, as Graphviz DOT")
     p.add_argument("--png", metavar="FILE", help="render the run's FSM to FILE (Graphviz dot, else matplotlib)")
     p.set_defaults(func=cmd_show)
+
+    from bench import perf
+
+    perf.add_parser(sub)
     return parser
 
 

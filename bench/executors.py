@@ -10,7 +10,6 @@ whose worker died (out of memory, a lost node) once Ray's retries are spent.
 
 from __future__ import annotations
 
-import datetime as dt
 import multiprocessing
 import os
 import threading
@@ -18,9 +17,8 @@ import time
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-from bench import provenance
 from bench.data import DATA_ENV_VAR
-from bench.harness import run_one
+from bench.harness import make_record, run_one
 from bench.records import RunRecord
 from bench.specs import RunSpec
 
@@ -84,12 +82,7 @@ def run_ray(specs: list[RunSpec], workers: int) -> Iterator[RunRecord]:
 
 def failed_record(spec: RunSpec, error: str) -> RunRecord:
     """The record of a run that never returned one (its worker died)."""
-    return RunRecord(
-        run_id=spec.run_id, method=spec.method, env=spec.env, seed=spec.seed, profile=spec.profile,
-        status="failed", error=error, metrics={}, params=spec.params, protocol=spec.protocol, wall_time_s=0.0,
-        started_at=dt.datetime.now(dt.UTC).isoformat(timespec="seconds"), version=provenance.suite_version(),
-        git_commit=provenance.git_commit(), packages=provenance.package_versions(), task=spec.task, settings="?",
-    )
+    return make_record(spec, error)
 
 
 def check_executor(executor: str) -> None:

@@ -25,7 +25,15 @@ import numpy as np
 
 from bench import protocol, provenance, records, suite
 from bench.control import evaluate_control
-from bench.hparams import canonical, method_class, run_params, settings, split_overrides
+from bench.hparams import (
+    canonical,
+    method_class,
+    preset_name,
+    run_params,
+    settings,
+    split_overrides,
+    split_presets,
+)
 from bench.metrics import apply_mapping, errors_by_switch_distance, match_labels, score_episodes, score_groups
 from bench.records import RunRecord
 from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
@@ -107,24 +115,64 @@ def captured_warnings() -> Iterator[list[str]]:
             out.append(f"... and {dropped} more warning(s)")
 
 
-def recorded_ok(results_dir: str | Path) -> set[str]:
-    """Run ids recorded ``ok``, also under their canonical hyperparameters (``hparams.canonical``),
-    so a matrix resumes over runs recorded before a hyperparameter was added."""
-    done = set()
+def recorded(results_dir: str | Path) -> dict[str, RunRecord]:
+    """The ``ok`` records of a results folder by run id, each also under the id of its canonical
+    hyperparameters (``hparams.canonical``), so a matrix resumes over runs recorded before a
+    hyperparameter was added; of a run recorded ok twice, the last."""
+    done: dict[str, RunRecord] = {}
     for r in records.load(results_dir):
         if r.status == "ok":
-            done.add(r.run_id)
-            done.add(RunSpec(r.method, r.env, r.seed, r.profile, canonical(r.method, r.params), r.protocol,
-                             r.task).run_id)
+            done[r.run_id] = r
+            done[RunSpec(r.method, r.env, r.seed, r.profile, canonical(r.method, r.params), r.protocol,
+                         r.task, r.preset).run_id] = r
     return done
 
 
+def recorded_ok(results_dir: str | Path) -> set[str]:
+    """Run ids recorded ``ok`` (``recorded``)."""
+    return set(recorded(results_dir))
+
+
+def pending(specs: list[RunSpec], results_dir: str | Path) -> tuple[list[RunSpec], dict[str, RunRecord]]:
+    """The specs still to run, and the ok records of those already run (``recorded``)."""
+    done = recorded(results_dir)
+    return [s for s in specs if s.run_id not in done], done
+
+
+def run_specs(todo: list[RunSpec], results_dir: str | Path, executor: str = "local", workers: int | None = None,
+              progress: Callable | None = None) -> Iterator[RunRecord]:
+    """The one run path (``bench run``, ``bench tune``): collect the datasets ``todo`` needs in
+    this process, execute the specs, and append each record to the results folder as it ends,
+    then yield it. A dataset this process repaired (``bench.data.repairs``) is named in the
+    record's ``info["data_repairs"]``, as a worker names its own."""
+    from bench.executors import execute
+
+    prepare_data(todo, progress)
+    runs = execute(todo, executor, workers)
+    for record in progress(runs, total=len(todo), desc="runs", unit="run") if progress else runs:
+        repaired = data_repairs(record.env, record.protocol)
+        if repaired and "data_repairs" not in record.info:
+            record.info["data_repairs"] = repaired
+        records.append(record, results_dir)
+        yield record
+
+
+def data_repairs(env: str, protocol_params: dict[str, Any]) -> list[dict[str, str]]:
+    """This process's repairs of a run's datasets (``bench.data.repairs``)."""
+    from bench import data
+
+    return data.repairs([r for rs in protocol.data_requests(env, protocol_params).values() for r in rs])
+
+
 def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, profile: str,
-               overrides: dict[str, Any] | None = None, tasks: list[str] | None = None) -> list[RunSpec]:
-    """Validate everything (ids, profile, seeds, tasks, hyperparameters) and build the matrix's specs.
+               overrides: dict[str, Any] | None = None, tasks: list[str] | None = None,
+               presets: list[str] | None = None) -> list[RunSpec]:
+    """Validate everything (ids, profile, seeds, tasks, presets, hyperparameters) and build the
+    matrix's specs.
 
     Every method runs each of its capabilities among ``tasks`` (default: all). ``seeds`` None:
-    each env's profile seed count.
+    each env's profile seed count. ``presets``: ``--preset`` values (``hparams.split_presets``;
+    ``best`` is each env's own best known preset).
     """
     check_profile(profile)
     tasks = list(tasks or CAPABILITIES)
@@ -132,6 +180,7 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
     env_specs = [suite.envs().spec(e) for e in envs]
     method_specs = [suite.methods().spec(m) for m in methods]
     per_method = split_overrides(overrides or {}, methods)
+    per_preset = split_presets(presets or [], methods)
     specs = []
     if seeds is not None:
         check_seeds(seeds)
@@ -146,11 +195,12 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
                 raise ValueError(f"env {env.id!r} has no control task (rl_steps is 0 under the {profile!r} profile); "
                                  f"method {method.id!r} has no other task to run on it")
             check_extra(method)
+            preset = preset_name(method.id, env.id, per_preset[method.id])
             for task in method_tasks:
-                params = run_params(method.id, env.id, per_method[method.id], task)
+                params = run_params(method.id, env.id, per_method[method.id], task, preset, profile)
                 n_default = env.budget(profile).default_seeds(task)
                 specs += [RunSpec(method.id, env.id, seed, profile, params,
-                                  protocol.protocol_params(env.id, profile, seed, task), task)
+                                  protocol.protocol_params(env.id, profile, seed, task), task, preset)
                           for seed in (seeds if seeds is not None else range(n_default))]
     return specs
 
@@ -232,7 +282,7 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     label = "?"
     with captured_warnings() as caught:
         try:
-            label = settings(spec.method, spec.env, spec.params, spec.task)
+            label = settings(spec.method, spec.env, spec.params, spec.task, spec.profile)
             _seed_everything(spec.seed)
             limit = spec.protocol.get("fit_time_limit_s")
             what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"
@@ -242,15 +292,26 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
             error = f"{type(exc).__name__}: {exc}"
     if caught:
         info["warnings"] = caught
+    repaired = data_repairs(spec.env, spec.protocol)
+    if repaired:
+        info["data_repairs"] = repaired
     # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
     # when a worker ran several, exact for the first run of a process.
     info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return make_record(spec, error, metrics=metrics, wall_time_s=time.perf_counter() - t0, started_at=started,
+                       curves=curves, info=info, settings=label)
+
+
+def make_record(spec: RunSpec, error: str | None, started_at: str | None = None, **fields: Any) -> RunRecord:
+    """The one place a spec becomes a record: ``failed`` with ``error``, else ``ok``; the spec's
+    fields and the provenance (suite version, commit, packages) filled in."""
+    started_at = started_at or dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+    fields = {"metrics": {}, "wall_time_s": 0.0, "settings": "?", **fields}
     return RunRecord(
         run_id=spec.run_id, method=spec.method, env=spec.env, seed=spec.seed, profile=spec.profile,
-        status="failed" if error else "ok", error=error, metrics=metrics, params=spec.params,
-        protocol=spec.protocol, wall_time_s=time.perf_counter() - t0, started_at=started,
-        version=provenance.suite_version(), git_commit=provenance.git_commit(),
-        packages=provenance.package_versions(), curves=curves, info=info, task=spec.task, settings=label,
+        status="failed" if error else "ok", error=error, params=spec.params, protocol=spec.protocol,
+        started_at=started_at, version=provenance.suite_version(), git_commit=provenance.git_commit(),
+        packages=provenance.package_versions(), task=spec.task, preset=spec.preset, **fields,
     )
 
 

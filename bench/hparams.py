@@ -1,7 +1,17 @@
 """Resolving a method's hyperparameters: signature defaults < the method's YAML ``default`` entry
-< its env entry < ``--set key=value`` overrides (rl-baselines3-zoo style).
+< its env entry < a named preset < the YAML's ``smoke`` entry (smoke profile only) < ``--set
+key=value`` overrides (rl-baselines3-zoo style).
 
-The YAML (``MethodSpec.hparams_file``) holds only what differs from the code's defaults. A
+The YAML (``MethodSpec.hparams_file``) holds only what differs from the code's defaults. Besides
+env ids it has these sections:
+
+- ``presets``: name -> hyperparameters, named configurations beyond the default (what a README
+  would otherwise spell as ``--set`` chains); ``bench run --preset NAME`` applies one.
+- ``best``: env id -> the preset that is the env's best known configuration (``--preset best``);
+  an env without one runs its default there.
+- ``smoke``: budgets for the smoke profile, applied over the env entry and any preset, so smoke
+  runs (the test suite's) stay small by construction whatever a tuning wrote for ``quick``.
+- ``search_space``: what ``bench tune`` may search (``bench.tune``). A
 method with several tasks lists the hyperparameters only one task reads in its class's
 ``task_params``; a run of another task neither records them nor rejects them.
 
@@ -32,12 +42,15 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from bench import suite
 from bench.registry import load_entry_point
 
 HARNESS_OWNED = ("seed",)  # set per run by the harness, never by the user
+SECTIONS = ("default", "presets", "best", "smoke", "search_space")  # YAML keys that are not env ids
+BEST = "best"  # --preset best: each env's own best known preset
 DYNAMICS = "dynamics"
 DIMS_PARAMS = ("obs_dims", "error_dims")  # observation-dim lists that may read "dynamics"
 
@@ -159,17 +172,64 @@ def _table(method_id: str) -> tuple[str, dict[str, Any]]:
     return Path(path).name, yaml.safe_load(Path(path).read_text()) or {}
 
 
+def presets(method_id: str) -> dict[str, dict[str, Any]]:
+    """The method's named presets (its YAML's ``presets`` section)."""
+    return dict(_table(method_id)[1].get("presets") or {})
+
+
+def best_preset(method_id: str, env_id: str) -> str:
+    """The preset named as the env's best known configuration, or ``""`` (the default is)."""
+    return str((_table(method_id)[1].get(BEST) or {}).get(env_id) or "")
+
+
+def preset_name(method_id: str, env_id: str, preset: str | None) -> str:
+    """The concrete preset a run uses: ``best`` -> the env's own (``""`` where it has none);
+    an unknown name is an HParamError."""
+    if not preset:
+        return ""
+    name = best_preset(method_id, env_id) if preset == BEST else preset
+    if name and name not in presets(method_id):
+        known = ", ".join(sorted(presets(method_id))) or "none"
+        raise HParamError(f"{method_id}: unknown preset {name!r}; its presets: {known}")
+    return name
+
+
+def split_presets(items: list[str], method_ids: list[str]) -> dict[str, str]:
+    """``--preset NAME`` / ``--preset METHOD.NAME`` values -> the preset each method runs (``""``:
+    none). A bare name applies to every method that declares it (``best`` to every method); it is
+    an error when no method of the run declares it."""
+    per = {m: "" for m in method_ids}
+    for item in items:
+        target, dot, name = item.rpartition(".") if "." in item else ("", "", item)
+        if dot:
+            if target not in per:
+                raise HParamError(f"--preset {item}: method {target!r} is not in this run")
+            per[target] = name
+            continue
+        users = [m for m in method_ids if name == BEST or name in presets(m)]
+        if not users:
+            raise HParamError(f"--preset {name}: no method of this run declares it")
+        for m in users:
+            per[m] = name
+    return per
+
+
 def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None,
-            task: str = "modes") -> dict[str, Any]:
-    """The full keyword arguments (except harness-owned ones) the method is built with for ``task``."""
+            task: str = "modes", preset: str = "", profile: str | None = None) -> dict[str, Any]:
+    """The full keyword arguments (except harness-owned ones) the method is built with for
+    ``task``; ``preset``: a concrete name (``preset_name``), ``profile``: the run's (its YAML
+    entry, ``smoke`` only, is a layer)."""
     cls = method_class(method_id)
     defaults = signature_defaults(cls)
     other_tasks = {p for t, names in getattr(cls, "task_params", {}).items() if t != task for p in names}
     name, table = _table(method_id)
-    layers = [table.get("default") or {}, table.get(env_id) or {}, overrides or {}]
+    preset_layer = presets(method_id)[preset] if preset else {}
+    profile_layer = (table.get("smoke") or {}) if profile == "smoke" else {}
+    layers = [table.get("default") or {}, table.get(env_id) or {}, preset_layer, profile_layer, overrides or {}]
+    labels = (f"{name} default", f"{name} {env_id}", f"{name} preset {preset}", f"{name} smoke", "--set")
     resolved = {k: v for k, v in defaults.items() if k not in HARNESS_OWNED and k not in other_tasks}
     sources: dict[str, str] = {}
-    for source, layer in zip((f"{name} default", f"{name} {env_id}", "--set"), layers):
+    for source, layer in zip(labels, layers):
         for key, value in layer.items():
             if key in HARNESS_OWNED:
                 raise HParamError(f"{method_id}: {key} is set by the harness ({source})")
@@ -189,27 +249,54 @@ def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None
 
 
 @functools.cache
-def env_dynamics_dims(env_id: str) -> tuple[int, ...] | None:
-    """The env's ``dynamics_dims`` (read off its active variant), or None where it names none."""
+def _env_shape(env_id: str) -> tuple[int, tuple[int, ...] | None]:
+    """(observation size, ``dynamics_dims`` or None), read off the env's active variant."""
     from bench.rollout import dynamics_dims, make_env
 
     env = make_env(env_id, suite.envs().spec(env_id).active_variant[0])
     try:
-        return dynamics_dims(env)
+        agents = getattr(env, "possible_agents", None)
+        space = env.observation_space(agents[0]) if agents else env.observation_space
+        return int(np.prod(space.shape)), dynamics_dims(env)
     finally:
         env.close()
 
 
+def env_dynamics_dims(env_id: str) -> tuple[int, ...] | None:
+    """The env's ``dynamics_dims`` (read off its active variant), or None where it names none."""
+    return _env_shape(env_id)[1]
+
+
+def _env_dims(method_id: str, env_id: str, key: str, value: Any) -> list[int] | None:
+    """An ``obs_dims`` / ``error_dims`` value as the env's dims: ``dynamics`` -> its
+    ``dynamics_dims``; refused where the env names none or a dim is outside its observation."""
+    if value is None:
+        return None
+    size, dynamics = _env_shape(env_id)
+    if value == DYNAMICS:
+        if dynamics is None:
+            raise HParamError(f"{method_id}: {key}=dynamics, but env {env_id!r} names no dynamics_dims")
+        return list(dynamics)
+    if not isinstance(value, (list, tuple)) or not value or \
+            not all(isinstance(d, int) and not isinstance(d, bool) for d in value):
+        raise HParamError(f"{method_id}: {key} must be a non-empty list of observation dims or "
+                          f"{DYNAMICS!r}, got {value!r}")
+    bad = [d for d in value if not 0 <= d < size]
+    if bad:
+        raise HParamError(f"{method_id}: {key} dim {bad[0]} does not exist in env {env_id!r} "
+                          f"(observation dims 0..{size - 1})")
+    return list(value)
+
+
 def run_params(method_id: str, env_id: str, overrides: dict[str, Any] | None = None,
-               task: str = "modes") -> dict[str, Any]:
+               task: str = "modes", preset: str = "", profile: str | None = None) -> dict[str, Any]:
     """The hyperparameters a run records: resolved, with the env's values filled in (module doc)."""
-    params = resolve(method_id, env_id, overrides, task)
+    params = resolve(method_id, env_id, overrides, task, preset, profile)
     if "n_modes" in params and params["n_modes"] is None:
         params["n_modes"] = suite.envs().spec(env_id).n_modes
     for key in DIMS_PARAMS:
-        if params.get(key) == DYNAMICS:
-            dims = env_dynamics_dims(env_id)
-            params[key] = None if dims is None else list(dims)
+        if key in params:
+            params[key] = _env_dims(method_id, env_id, key, params[key])
     return canonical(method_id, params)
 
 
@@ -218,20 +305,21 @@ def canonical(method_id: str, params: dict[str, Any]) -> dict[str, Any]:
     had (module doc); unchanged for a method no longer registered."""
     methods = suite.methods()
     added = methods.spec(method_id).added_params if method_id in methods else {}
-    return {k: v for k, v in params.items() if k not in added or _as_recorded(v) != _as_recorded(added[k])}
+    return {k: v for k, v in params.items() if k not in added or as_recorded(v) != as_recorded(added[k])}
 
 
-def _as_recorded(value: Any) -> Any:
+def as_recorded(value: Any) -> Any:
     return json.loads(json.dumps(value))  # as a record stores it: tuples are lists
 
 
-def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "modes") -> str:
+def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "modes",
+             profile: str | None = None) -> str:
     """The hyperparameters that differ from the current defaults for (method, env, task), as
     ``k=v;...``; ``default`` when none differ; ``?`` when the defaults cannot be resolved (a
     method since removed, or a hyperparameter it no longer has). Stored in the record when it
     is made; the boards recompute it against the current configuration (``leaderboard.row_settings``)."""
     try:
-        defaults = _as_recorded(run_params(method_id, env_id, task=task))
+        defaults = as_recorded(run_params(method_id, env_id, task=task, profile=profile))
         known = signature_defaults(method_class(method_id))
     except (KeyError, ValueError):
         return "?"
@@ -241,6 +329,6 @@ def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "m
     def text(v: Any) -> str:
         return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
 
-    params = _as_recorded(params)
+    params = as_recorded(params)
     diff = [f"{k}={text(v)}" for k, v in sorted(params.items()) if defaults.get(k, object()) != v]
     return ";".join(diff) or "default"

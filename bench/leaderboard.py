@@ -23,7 +23,7 @@ from bench import hparams, records, stats, suite
 from bench.metrics import METRIC_KEYS
 
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
-GROUP = ["env", "method", "profile", "config", "settings"]
+GROUP = ["env", "method", "profile", "config", "settings", "preset"]
 AGGREGATE_ENV = "paper-envs"  # the aggregate rows' env column
 
 
@@ -91,14 +91,41 @@ def row_settings(record: records.RunRecord, cache: dict[str, str] | None = None)
     be resolved. ``cache``: labels by configuration, for one pass over many records (the YAMLs
     are read once per configuration, and a later pass sees a YAML edited since)."""
     params = hparams.canonical(record.method, record.params)
-    key = json.dumps([record.method, record.env, record.task, params], sort_keys=True)
+    key = json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
     if cache is not None and key in cache:
         return cache[key]
-    now = hparams.settings(record.method, record.env, params, record.task)
+    now = hparams.settings(record.method, record.env, params, record.task, record.profile)
     label = (record.settings or "?") if now == "?" else now
     if cache is not None:
         cache[key] = label
     return label
+
+
+def row_preset(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
+    """The preset a run's row is named by: the one it was run with, else the method's current
+    preset whose hyperparameters it ran (a run made with ``--set`` before the preset had a name),
+    else ``""``."""
+    if record.preset:
+        return record.preset
+    params = hparams.canonical(record.method, record.params)
+    key = json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
+    if cache is not None and key in cache:
+        return cache[key]
+    name = ""
+    if record.method in suite.methods():
+        recorded = hparams.as_recorded(params)
+        for candidate in sorted(hparams.presets(record.method)):
+            try:
+                resolved = hparams.run_params(record.method, record.env, task=record.task, preset=candidate,
+                                              profile=record.profile)
+            except ValueError:  # the preset does not apply to this env
+                continue
+            if hparams.as_recorded(resolved) == recorded:
+                name = candidate
+                break
+    if cache is not None:
+        cache[key] = name
+    return name
 
 
 def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
@@ -117,7 +144,7 @@ def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
             continue
         cells = runs[runs["seed"].isin(seeds)]
         row = {"env": AGGREGATE_ENV, "method": method, "profile": profile, "config": "per-env",
-               "settings": "default", "n_seeds": len(seeds)}
+               "settings": "default", "preset": "", "n_seeds": len(seeds)}
         for key in board.metrics:
             if key in cells and cells[key].notna().all():
                 row[f"{key}_mean"] = cells[key].mean()
@@ -137,16 +164,17 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
     aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``)."""
     board = BOARDS[task]
     headline = board.interval_metrics[0]
-    columns = [*GROUP[:4], "settings", "reference", "n_seeds", "n_failed"] \
+    columns = [*GROUP, "reference", "n_seeds", "n_failed"] \
         + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
         + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
     recs = [r for r in records.load(results_dir) if r.task == task]
     labels: dict[str, str] = {}
+    named: dict[str, str] = {}
 
     def key(r: records.RunRecord) -> dict:
         return {"env": r.env, "method": r.method, "profile": r.profile,
-                "config": config_id(r),
-                "settings": row_settings(r, labels), "seed": r.seed}
+                "config": config_id(r), "settings": row_settings(r, labels),
+                "preset": row_preset(r, named), "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]
     if not rows and not recs:

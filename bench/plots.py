@@ -3,8 +3,9 @@ accuracy, mode timelines, SWMPO's FSM and probability of improvement.
 
 Every figure reads records only. Runs are grouped as on the leaderboard (``bench.leaderboard``):
 only ``ok`` runs count, a seed re-run under the same configuration keeps its last record, and
-a group is one (method, profile, configuration), labelled by its method and, where they differ
-from the current defaults, its settings (``leaderboard.row_settings``); settings longer than
+a group is one (method, profile, configuration), labelled by its method and its preset where one
+names it (``leaderboard.row_preset``), else, where they differ from the current defaults, its
+settings (``leaderboard.row_settings``); settings longer than
 ``LABEL_CHARS`` are named by the configuration's id instead, the ``config`` column of the
 leaderboard and the report's tables, which spell them out. Each function writes
 PNGs into ``out_dir`` and returns their paths (none where the records hold nothing to draw);
@@ -26,13 +27,14 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from bench import stats
-from bench.leaderboard import config_id, row_settings
+from bench.leaderboard import config_id, row_preset, row_settings
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}
 REPS = 1000  # bootstrap resamples, as the leaderboard's intervals
 _PNG = {"Software": None}  # no version string in the file: same records, same bytes
 LABEL_CHARS = 40  # longer settings would crowd the panels beside them off the figure
+GRID_COLUMNS = 3  # per-env panels per row: nine in one row were unreadable at any width
 
 
 def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
@@ -45,8 +47,10 @@ def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
 
 
 def group_label(record: RunRecord, with_profile: bool = False) -> str:
-    label, settings = record.method, row_settings(record)
-    if settings not in ("?", "default"):
+    label, settings, preset = record.method, row_settings(record), row_preset(record)
+    if preset:
+        label += f" [preset {preset}]"
+    elif settings not in ("?", "default"):
         label += f" [{settings}]" if len(settings) <= LABEL_CHARS else f" [config {config_id(record)}]"
     return f"{label} ({record.profile})" if with_profile else label
 
@@ -130,8 +134,12 @@ def mode_accuracy(records: Sequence[RunRecord], out_dir: str | Path,
                           label, rs) for label, rs in groups(env_runs).items()), key=lambda t: (t[0][0], t[1]))
             for env, env_runs in envs.items()}
     height = max(len(v) for v in rows.values())
-    fig = Figure(figsize=(4.2 * len(envs), 1.2 + 0.35 * height), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(1, len(envs), squeeze=False)[0])
+    ncols = min(GRID_COLUMNS, len(envs))
+    nrows = -(-len(envs) // ncols)
+    fig = Figure(figsize=(5.2 * ncols, (1.2 + 0.3 * height) * nrows), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
+    for ax in axes[len(envs):]:
+        ax.set_visible(False)
     for ax, (env, bars) in zip(axes, rows.items()):
         ys = np.arange(len(bars))
         point = np.array([b[0][0] for b in bars])

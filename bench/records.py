@@ -1,8 +1,9 @@
 """Run records: one JSON line per run in ``<results>/records.jsonl``, appended atomically.
 
 A line is written with a single ``write`` of the whole line under an exclusive ``flock`` and
-fsynced, so a SIGKILL leaves at most one torn last line; readers skip a torn line and the next
-append starts on a fresh line. A run id already recorded ``ok`` is skipped on resume.
+fsynced, so a SIGKILL leaves at most one torn last line; readers skip a torn line (or one that is
+not UTF-8) and the next append starts on a fresh line. A run id already recorded ``ok`` is skipped
+on resume.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ class RunRecord:
     info: dict[str, Any] = field(default_factory=dict)
     task: str = "modes"  # records written before control existed are modes runs
     settings: str = ""  # hyperparameters that differed from the defaults when the run was made
+    preset: str = ""  # the YAML preset the run's hyperparameters came from (bench.hparams)
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), sort_keys=True, default=_json_default)
@@ -82,17 +84,18 @@ def append(record: RunRecord, results_dir: str | Path) -> None:
 
 
 def load(results_dir: str | Path) -> list[RunRecord]:
-    """All complete records, in file order; torn or foreign lines are skipped."""
+    """All complete records, in file order; torn, foreign or non-UTF-8 lines are skipped."""
     path = records_path(results_dir)
     if not path.exists():
         return []
     out = []
-    for raw in path.read_text().splitlines():
+    # Bytes, decoded line by line: one line of invalid UTF-8 is skipped, not the whole file.
+    for raw in path.read_bytes().splitlines():
         if not raw.strip():
             continue
         try:
-            data = json.loads(raw)
-        except json.JSONDecodeError:
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
             continue
         if not isinstance(data, dict):  # valid JSON but not a record (a number, a list, a string)
             continue

@@ -20,13 +20,14 @@ from bench.records import RunRecord
 REPORT_DIR = leaderboard.LEADERBOARD_DIR / "report"
 REPORT_FILE = "report.md"
 COLUMNS = {
-    "modes": ["env", "method", "profile", "config", "settings", "reference", "n_seeds", "n_failed",
+    "modes": ["env", "method", "profile", "config", "preset", "settings", "reference", "n_seeds", "n_failed",
               "levenshtein_accuracy_iqm", "levenshtein_accuracy_ci_low", "levenshtein_accuracy_ci_high",
               "levenshtein_accuracy_mean", "levenshtein_accuracy_std", "segment_levenshtein_accuracy_mean",
               "accuracy_mean", "nmi_mean", "fit_time_s_mean"],
-    "control": ["env", "method", "profile", "config", "settings", "n_seeds", "n_failed", "final_eval_return_iqm",
-                "final_eval_return_ci_low", "final_eval_return_ci_high", "final_eval_return_mean",
-                "auc_eval_return_iqm", "model_error_h1_mean", "model_error_h30_mean", "learn_time_s_mean"],
+    "control": ["env", "method", "profile", "config", "preset", "settings", "n_seeds", "n_failed",
+                "final_eval_return_iqm", "final_eval_return_ci_low", "final_eval_return_ci_high",
+                "final_eval_return_mean", "auc_eval_return_iqm", "model_error_h1_mean", "model_error_h30_mean",
+                "learn_time_s_mean"],
 }
 TITLES = {"modes": "Mode identification", "control": "Control"}
 FIGURES = {

@@ -166,7 +166,8 @@ class RunSpec:
     """Everything that determines one run; its hash is the run id.
 
     ``task`` is ``"modes"`` or ``"control"``. A ``modes`` spec hashes without the field, as
-    specs did before control existed, so earlier records keep their run ids.
+    specs did before control existed, so earlier records keep their run ids. ``preset`` names the
+    YAML preset the params came from (``bench.hparams``); it is hashed only when set, likewise.
     """
 
     method: str
@@ -176,6 +177,7 @@ class RunSpec:
     params: dict[str, Any] = field(default_factory=dict)
     protocol: dict[str, Any] = field(default_factory=dict)
     task: str = "modes"
+    preset: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -184,6 +186,8 @@ class RunSpec:
         data = self.to_dict()
         if data["task"] == "modes":
             del data["task"]
+        if not data["preset"]:
+            del data["preset"]
         return json.dumps(data, sort_keys=True)
 
     @classmethod

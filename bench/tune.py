@@ -26,6 +26,7 @@ the YAMLs hold only what differs.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from collections.abc import Callable
@@ -35,12 +36,13 @@ from typing import Any
 
 import yaml
 
-from bench import records, suite
+from bench import suite
 from bench.hparams import HParamError, method_class, resolve, signature_defaults
 
 SEARCH_SPACE = "search_space"  # the YAML section; never an env id
 DEV_SEED_START = 1000
 DEV_SEEDS = (1000, 1001)
+MIN_DEV_SEEDS = 2  # a trial's objective is a mean over at least this many seeds
 OBJECTIVE = "levenshtein_accuracy"
 TYPES = ("int", "float", "categorical")
 
@@ -63,8 +65,9 @@ class StudyResult:
 
 
 def check_dev_seeds(seeds: list[int] | tuple[int, ...]) -> None:
-    if not seeds:
-        raise ValueError("need at least one development seed")
+    if len(set(seeds)) < MIN_DEV_SEEDS:
+        raise ValueError(f"a study's objective is a mean over at least {MIN_DEV_SEEDS} distinct development "
+                         f"seeds; got {len(set(seeds))}")
     low = [s for s in seeds if s < DEV_SEED_START]
     if low:
         raise ValueError(f"tuning seeds must be development seeds >= {DEV_SEED_START} (disjoint from the "
@@ -122,6 +125,27 @@ def current_values(method: str, env: str, space: dict[str, dict[str, Any]]) -> d
     return {k: params[k] for k, dist in space.items() if in_space(params.get(k), dist)}
 
 
+def sampler_seed(study_name: str, n_done: int) -> int:
+    """The sampler's seed: from the study's own name, so studies of other methods, envs or profiles
+    draw other proposals, and from the trials it holds, so a resumed study does not replay the
+    first session's random stream."""
+    digest = hashlib.sha256(f"{study_name}:{n_done}".encode()).hexdigest()
+    return int(digest[:8], 16)
+
+
+def startup_trials(n_trials: int) -> int:
+    """TPE's random start-up trials for a study of ``n_trials``: a third of the budget (at least
+    one), so a small study still spends most of its trials on TPE's proposals. Optuna's default
+    of 10 would leave a 6-trial study a fixed random sweep."""
+    return max(1, n_trials // 3)
+
+
+def make_sampler(study_name: str, n_trials: int, n_done: int) -> Any:
+    import optuna
+
+    return optuna.samplers.TPESampler(seed=sampler_seed(study_name, n_done), n_startup_trials=startup_trials(n_trials))
+
+
 def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
     return Path(studies_dir) / f"{method}-{env}-{profile}.journal"
 
@@ -130,16 +154,12 @@ def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: 
            results: Path, executor: str = "local", workers: int = 1) -> tuple[float, list[str]]:
     """Mean objective over the seeds (a failed run scores 0) and the run ids used. The seeds not
     yet recorded run through the executor (``workers`` of them at once), each recorded as it ends."""
-    from bench.executors import execute
-    from bench.harness import make_specs, prepare_data
+    from bench.harness import make_specs, pending, run_specs
 
     specs = make_specs([method], [env], list(seeds), profile, {f"{method}.{k}": v for k, v in values.items()},
                        ["modes"])
-    done = {r.run_id: r for r in records.load(results) if r.status == "ok"}
-    todo = [s for s in specs if s.run_id not in done]
-    prepare_data(todo)
-    for record in execute(todo, executor, workers):
-        records.append(record, results)
+    todo, done = pending(specs, results)
+    for record in run_specs(todo, results, executor, workers):
         done[record.run_id] = record
     scores = [done[s.run_id].metrics.get(OBJECTIVE, 0.0) if done[s.run_id].status == "ok" else 0.0 for s in specs]
     return sum(scores) / len(scores), [s.run_id for s in specs]
@@ -176,9 +196,7 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     for stale in [t for t in study.trials if t.state == optuna.trial.TrialState.RUNNING]:
         study.tell(stale.number, state=optuna.trial.TrialState.FAIL)
         study.enqueue_trial(stale.params)
-    # Seeded by the trials so far: a fixed seed would restart the sampler's random stream on every
-    # resume and propose the first session's values again; a fresh study still starts at seed 0.
-    study.sampler = optuna.samplers.TPESampler(seed=len(study.trials))
+    study.sampler = make_sampler(path.stem, n_trials, len(study.trials))
     setup = {"seeds": list(seeds), "profile": profile, "objective": OBJECTIVE, "search_space": space}
     if study.user_attrs.get("setup", setup) != setup:
         raise ValueError(f"study {path} was run with other seeds, profile or search space; "

@@ -5,6 +5,8 @@ Usage:
     .venv/bin/python benchmarks/control_perf.py                          # sac + mbrl, 2000 steps
     .venv/bin/python benchmarks/control_perf.py --steps 12000 --methods mbrl --set gradient_steps=2
     .venv/bin/python benchmarks/control_perf.py --methods --rollouts 1024 --horizon 30  # rollouts only
+    .venv/bin/python benchmarks/control_perf.py --smoke      # seconds: a test's end-to-end run
+    .venv/bin/python benchmarks/control_perf.py --record     # + records/perf/control_perf.jsonl
 
 Everything runs on one thread. Each method is built with its resolved ``control``
 hyperparameters (``methods/hparams/<id>.yaml``, then ``--set``, which applies to the methods that
@@ -18,8 +20,14 @@ reward and termination functions, rows stopping on termination). Throughputs are
 transitions per second, the median of ``--repeats`` runs. On a shared machine the absolute
 figures are noisy.
 
-Adding a world model = one entry in ``WORLD_MODELS``: ``name -> fit(dataset, seed) -> WorldModel``.
-Every registered method with the ``control`` capability can be timed (``--methods``).
+Adding a world model = one entry in ``WORLD_MODELS``: ``name -> fit(dataset, seed, smoke) ->
+WorldModel`` (``smoke``: a tiny training budget). Every registered method with the ``control``
+capability can be timed (``--methods``).
+
+``--smoke`` runs every part on a tiny budget (``SMOKE``: the smoke profile's dataset, 150 real
+steps, small model updates and rollouts; seconds). ``--record`` appends the figures (per method
+``<id>_steps_per_s``, per world model ``<name>_model_step_tps`` / ``_rollout_tps`` / ``_fit_s``)
+to the perf history (``bench.perf``; ``bench perf`` prints it).
 """
 
 from __future__ import annotations
@@ -41,9 +49,15 @@ from methods.base import WorldModel  # noqa: E402
 
 ENV_ID = "pointmass"
 PROFILE = "quick"
+# --smoke: the arguments it sets, the profile, hyperparameter overrides (each method takes the
+# ones it has, before --set), the ensemble's Adam steps.
+SMOKE = {"args": {"steps": 150, "rollouts": 64, "horizon": 5, "repeats": 1}, "profile": "smoke",
+         "params": {"model_train_steps": 20, "rollout_batch_size": 32, "rollout_horizon": 5,
+                    "n_restarts": 1, "min_steps": 50, "max_steps": 50},
+         "ensemble_steps": 50}
 
 
-def fit_mlp_ensemble(dataset: ModeDataset, seed: int) -> WorldModel:
+def fit_mlp_ensemble(dataset: ModeDataset, seed: int, smoke: bool = False) -> WorldModel:
     """MBRL's ensemble (default shape) after 1,000 Adam steps on the dataset."""
     from methods.mbrl import MBRL, EnsembleDynamics
 
@@ -52,17 +66,19 @@ def fit_mlp_ensemble(dataset: ModeDataset, seed: int) -> WorldModel:
     wm = EnsembleDynamics(data[0].shape[1], data[1].shape[1], p["ensemble_size"], p["model_width"],
                           p["model_depth"], p["model_lr"], seed)
     wm.fit_scalers(*data)
-    wm.train(*data, 1000, p["model_batch_size"])
+    wm.train(*data, SMOKE["ensemble_steps"] if smoke else 1000, p["model_batch_size"])
     return wm
 
 
-def fit_swmpo_fsm(dataset: ModeDataset, seed: int) -> WorldModel:
+def fit_swmpo_fsm(dataset: ModeDataset, seed: int, smoke: bool = False) -> WorldModel:
     """SWMPO's FSM (its pointmass hyperparameters) fitted on the dataset, as its control task does."""
-    from bench.hparams import run_params
+    from bench.hparams import run_params, signature_defaults
     from methods.swmpo import SWMPO
     from methods.swmpo.control import FSMWorldModel
 
-    model = SWMPO(**run_params("swmpo", ENV_ID, task="modes"), seed=seed).fit(dataset)
+    known = signature_defaults(SWMPO)
+    overrides = {k: v for k, v in SMOKE["params"].items() if k in known} if smoke else None
+    model = SWMPO(**run_params("swmpo", ENV_ID, overrides, task="modes"), seed=seed).fit(dataset)
     return FSMWorldModel(model.fsm_)
 
 
@@ -70,14 +86,14 @@ WORLD_MODELS: dict[str, Callable[[ModeDataset, int], WorldModel]] = {"mlp-ensemb
                                                                       "swmpo-fsm": fit_swmpo_fsm}
 
 
-def protocol_data(seed: int) -> tuple[dict, ModeDataset]:
+def protocol_data(seed: int, profile: str = PROFILE) -> tuple[dict, ModeDataset]:
     from bench import protocol
 
-    params = protocol.protocol_params(ENV_ID, PROFILE, seed, "control")
+    params = protocol.protocol_params(ENV_ID, profile, seed, "control")
     return params, protocol.build(ENV_ID, params)[0]
 
 
-def time_learning(method_id: str, steps: int, overrides: dict, seed: int) -> dict:
+def time_learning(method_id: str, steps: int, overrides: dict, seed: int, profile: str = PROFILE) -> dict:
     from bench.control import StepCounter
     from bench.hparams import method_class, run_params, signature_defaults
     from bench.rollout import make_env
@@ -86,7 +102,7 @@ def time_learning(method_id: str, steps: int, overrides: dict, seed: int) -> dic
     known = signature_defaults(cls)
     params = run_params(method_id, ENV_ID, {k: v for k, v in overrides.items() if k in known}, task="control")
     method = cls(**params, seed=seed)
-    p, dataset = protocol_data(seed)
+    p, dataset = protocol_data(seed, profile)
     tally = {"steps": 0, "budget": steps, "episode_steps": [], "episode_returns": []}
     calls = []
     start = time.perf_counter()
@@ -97,16 +113,17 @@ def time_learning(method_id: str, steps: int, overrides: dict, seed: int) -> dic
     return {"wall_s": wall, "steps_per_s": steps / wall, "run_info": method.run_info()}
 
 
-def time_rollouts(fit: Callable, n_rollouts: int, horizon: int, repeats: int, seed: int) -> dict:
+def time_rollouts(fit: Callable, n_rollouts: int, horizon: int, repeats: int, seed: int,
+                  smoke: bool = False) -> dict:
     from stable_baselines3 import SAC
 
     from bench.rollout import make_env
     from methods.model_based import model_rollout
     from methods.sac import SACAgent, sac_kwargs
 
-    p, dataset = protocol_data(seed)
+    p, dataset = protocol_data(seed, SMOKE["profile"] if smoke else PROFILE)
     t0 = time.perf_counter()
-    wm = fit(dataset, seed)
+    wm = fit(dataset, seed, smoke)
     fit_s = time.perf_counter() - t0
     env = make_env(ENV_ID, p["active_variant"], p["episode_steps"])
     sac = SAC("MlpPolicy", env, **sac_kwargs(SACAgent(seed=seed), 1000))
@@ -145,7 +162,7 @@ def time_rollouts(fit: Callable, n_rollouts: int, horizon: int, repeats: int, se
 
 
 def main() -> None:
-    from bench import suite
+    from bench import perf, suite
     from bench.hparams import parse_overrides
     from bench.threads import single_threaded
 
@@ -159,12 +176,19 @@ def main() -> None:
     parser.add_argument("--horizon", type=int, default=30)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for the tests")
+    perf.add_arguments(parser)
     args = parser.parse_args()
+    if args.smoke:
+        vars(args).update(SMOKE["args"])
 
-    overrides = parse_overrides(args.set)
+    overrides = {**(SMOKE["params"] if args.smoke else {}), **parse_overrides(args.set)}
+    profile = SMOKE["profile"] if args.smoke else PROFILE
+    figures: dict[str, float] = {}
     with single_threaded():
         for m in args.methods:
-            r = time_learning(m, args.steps, overrides, args.seed)
+            r = time_learning(m, args.steps, overrides, args.seed, profile)
+            figures[f"{m}_steps_per_s"] = r["steps_per_s"]
             info = r["run_info"]
             parts = [f"{label} {info[k]:.1f} s" for k, label in
                      (("model_train_time_s", "model training"), ("rollout_time_s", "rollouts")) if k in info]
@@ -172,11 +196,15 @@ def main() -> None:
                   f"{info['sac_updates']} SAC updates (gradient_steps={info['gradient_steps']})"
                   + (f"; {', '.join(parts)}, {info['model_updates']} model updates" if parts else ""), flush=True)
         for name in args.world_models:
-            r = time_rollouts(WORLD_MODELS[name], args.rollouts, args.horizon, args.repeats, args.seed)
+            r = time_rollouts(WORLD_MODELS[name], args.rollouts, args.horizon, args.repeats, args.seed, args.smoke)
+            figures.update({f"{name}_model_step_tps": r["model_step_transitions_per_s"],
+                            f"{name}_rollout_tps": r["rollout_transitions_per_s"], f"{name}_fit_s": r["fit_s"]})
             print(f"{name}: {args.rollouts} rollouts x {args.horizon}: model step "
                   f"{r['model_step_transitions_per_s']:,.0f} transitions/s; full rollout "
                   f"{r['rollout_transitions_per_s']:,.0f} transitions/s ({r['rollout_transitions']} transitions); "
-                  f"fit {r['fit_s']:.1f} s")
+                  f"fit {r['fit_s']:.1f} s", flush=True)
+    if args.record:
+        print(f"recorded in {perf.append('control_perf', figures, args, args.history)}")
 
 
 if __name__ == "__main__":

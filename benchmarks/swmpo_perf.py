@@ -4,6 +4,8 @@ batched FSM step against one step of a monolithic MLP world model of the same wi
 Usage:
     .venv/bin/python benchmarks/swmpo_perf.py                      # pointmass, 100k transitions
     .venv/bin/python benchmarks/swmpo_perf.py --transitions 20000 --batch 1024 --json out.json
+    .venv/bin/python benchmarks/swmpo_perf.py --transitions 20000 --record  # + records/perf/swmpo_perf.jsonl
+    .venv/bin/python benchmarks/swmpo_perf.py --smoke                        # seconds: a test's end-to-end run
 
 Everything runs on one thread (``torch.set_num_threads(1)``). The fit uses the hyperparameters
 resolved from ``methods/hparams/swmpo.yaml`` for the env. The step comparison times, per call
@@ -12,6 +14,11 @@ de-standardise, predicate trees) against the same standardisation around one ``n
 MLP with the primitives' width and depth; each figure is the median of ``--repeats`` timings of
 ``--steps`` consecutive calls. On a shared machine the absolute times are noisy; the ratio,
 measured back to back, less so.
+
+``--smoke`` runs every part on a tiny budget (``SMOKE``: 1,500 transitions, the smoke profile's
+active and test episodes, one restart of 50-step trainings, small step timings). ``--record``
+appends the headline figures (``headline``) to the perf history (``bench.perf``; ``bench perf``
+prints it).
 """
 
 from __future__ import annotations
@@ -19,21 +26,30 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-def collect(env_id: str, n_transitions: int, seed: int):
+# --smoke: the arguments it sets, the profile of the active and test episodes, SWMPO overrides.
+SMOKE = {"args": {"transitions": 1500, "batch": 64, "steps": 20, "repeats": 2, "widths": ""},
+         "profile": "smoke", "params": {"n_restarts": 1, "min_steps": 50, "max_steps": 50}}
+
+
+def collect(env_id: str, n_transitions: int, seed: int, profile: str = "quick"):
     """Offline episodes (round robin over the offline variants) until ``n_transitions``, plus
-    the active budget and test episodes of the quick profile."""
+    the active budget and test episodes of ``profile``."""
     from bench.rollout import rollout
     from envs import ENVS
 
     spec = ENVS.spec(env_id)
-    budget = spec.budget("quick")
+    budget = spec.budget(profile)
     offline, total, i = [], 0, 0
     variants = list(spec.offline_variants)
     chunk = 20
@@ -136,7 +152,28 @@ def _tree_depth(tree: dict) -> int:
     return depth(0)
 
 
+def headline(report: dict[str, Any]) -> dict[str, float]:
+    """The figures the perf history keeps: stage times, Eq. 1's cost per Adam step (over its
+    restarts), the budgets that set them, and the step comparison (ms per batched step)."""
+    stages, steps, step = report["fit_stage_s"], report["train_steps"], report["step"]
+    eq1_calls = steps["eq1"] * report["n_restarts"]
+    fsm = next(k for k in step if k.startswith("fsm_") and k.endswith("_s"))
+    return {
+        "fit_s": report["fit_s"],
+        "eq1_s": stages["mode_inference"],
+        "primitives_s": stages["primitives"],
+        "eq1_steps": steps["eq1"],
+        "eq1_ms_per_step": 1e3 * stages["mode_inference"] / eq1_calls if eq1_calls else float("nan"),
+        "mlp_step_ms": 1e3 * step["monolithic_mlp_s"],
+        "fsm_step_ms": 1e3 * step[fsm],
+        "fsm_step_ratio": step[fsm[:-2] + "_ratio"],
+        "test_levenshtein_accuracy": report["test_levenshtein_accuracy"],
+    }
+
+
 def main() -> None:
+    from bench import perf
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="pointmass")
     parser.add_argument("--transitions", type=int, default=100_000)
@@ -146,20 +183,25 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--widths", default="", help="extra primitive widths to time, e.g. 256,512")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for the tests")
+    perf.add_arguments(parser)
     args = parser.parse_args()
+    if args.smoke:
+        vars(args).update(SMOKE["args"])
     torch.set_num_threads(1)
 
     from bench.episode import ModeDataset
-    from bench.hparams import resolve
+    from bench.hparams import run_params
     from bench.metrics import score_episodes
     from methods.swmpo import SWMPO
 
     t0 = time.perf_counter()
-    spec, offline, active, test = collect(args.env, args.transitions, args.seed)
+    spec, offline, active, test = collect(args.env, args.transitions, args.seed,
+                                          SMOKE["profile"] if args.smoke else "quick")
     collect_s = time.perf_counter() - t0
     dataset = ModeDataset([e.without_labels() for e in offline], [e.without_labels() for e in active],
                           spec.n_modes, args.env)
-    params = resolve("swmpo", args.env)
+    params = run_params("swmpo", args.env, SMOKE["params"] if args.smoke else None)
     t0 = time.perf_counter()
     model = SWMPO(**params, seed=args.seed).fit(dataset)
     fit_s = time.perf_counter() - t0
@@ -172,6 +214,7 @@ def main() -> None:
         "fit_s": round(fit_s, 2),
         "fit_stage_s": info["fit_times_s"],
         "train_steps": info["train_steps"],
+        "n_restarts": params["n_restarts"],
         "eps": info["eps"],
         "fsm_size": info["fsm_size"],
         "test_levenshtein_accuracy": scores["levenshtein_accuracy"],
@@ -184,6 +227,8 @@ def main() -> None:
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(report, fh, indent=2)
+    if args.record:
+        print(f"recorded in {perf.append('swmpo_perf', headline(report), args, args.history)}")
 
 
 if __name__ == "__main__":

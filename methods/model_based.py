@@ -37,14 +37,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
-from stable_baselines3 import SAC
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.type_aliases import ReplayBufferSamples
 
 from bench.episode import Episode, ModeDataset
 from bench.threads import single_threaded
 from methods.base import WorldModel
-from methods.sac import SAC_DEFAULTS, SACAgent, StepCallback, sac_kwargs
+from methods.sac import SAC_DEFAULTS, SACAgent, StepCallback, make_sac, sac_kwargs
 
 Array = np.ndarray
 
@@ -262,7 +261,7 @@ class ModelBasedSAC(SACAgent):
             kwargs["replay_buffer_class"] = MixedReplayBuffer
             kwargs["replay_buffer_kwargs"] = {"model_buffer_size": self.model_buffer_size,
                                               "real_ratio": self.real_ratio, "seed": self.seed}
-            self.sac_ = SAC("MlpPolicy", env, **kwargs)
+            self.sac_ = make_sac(env, **kwargs)
             first = kwargs["learning_starts"]
             rng = np.random.default_rng([self.seed, 1])
 

@@ -42,6 +42,16 @@ SAC_DEFAULTS: dict[str, Any] = {
 }
 
 
+def make_sac(env: gym.Env, **kwargs: Any) -> SAC:
+    """SB3's SAC with a logger that writes nowhere: by default ``learn`` configures one that
+    creates an ``SB3-<date>`` folder in the temp directory on every run, even at verbose 0."""
+    from stable_baselines3.common.logger import Logger
+
+    model = SAC("MlpPolicy", env, **kwargs)
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
+
+
 def sac_kwargs(est: Any, budget: int | None = None) -> dict[str, Any]:
     """SB3 ``SAC`` keyword arguments from an estimator's ``SAC_DEFAULTS`` attributes and ``seed``.
 
@@ -128,7 +138,7 @@ class SACAgent(ControlMethod):
         start = time.perf_counter()
         with single_threaded():
             env = env_factory(self.seed)
-            self.sac_ = SAC("MlpPolicy", env, **sac_kwargs(self, budget))
+            self.sac_ = make_sac(env, **sac_kwargs(self, budget))
             self.sac_.learn(total_timesteps=budget, callback=StepCallback(callback))
         self.env_steps_ = int(self.sac_.num_timesteps)
         self.learn_time_s_ = time.perf_counter() - start

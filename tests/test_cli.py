@@ -3,6 +3,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import statistics
 import subprocess
 import sys
 from pathlib import Path
@@ -48,6 +49,13 @@ def test_list_json():
     (["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1", "--workers", "0"], "--workers"),
     (["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1", "--executor", "slurm"], "unknown executor"),
     (["frobnicate"], "invalid choice"),
+    (["run", "--method", "swmpo", "--env", "pointmass", "--set", "swmpo.obs_dims=[99]"], "dim 99 does not exist"),
+    (["run", "--method", "swmpo", "--env", "toy-switching", "--set", "swmpo.error_dims=dynamics"],
+     "names no dynamics_dims"),
+    (["run", "--method", "hmm", "--env", "pointmass", "--set", "obs_dims=velocity"], "non-empty list"),
+    (["run", "--method", "swmpo", "--env", "pointmass", "--preset", "nope"], "no method of this run declares"),
+    (["run", "--method", "swmpo", "--env", "pointmass", "--preset", "swmpo.nope"], "unknown preset 'nope'"),
+    (["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1", "--dev-seeds", "1"], "at least 2"),
 ])
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle):
     """Every command runs in an empty folder with its own data folder (and results folder where
@@ -115,3 +123,55 @@ def test_diagnose_reports_identifiability_distinctness_and_the_kind_of_modes(cap
     out = capsys.readouterr().out
     assert "toy-switching: identifiability" in out and "own model" in out
     assert "from o alone (forest)" in out and "modes declared dynamic" in out
+
+
+@pytest.mark.parametrize("command", [["run", "--method", "random", "--env", "toy-switching", "--profile", "smoke"],
+                                     ["leaderboard"], ["report"], ["show", "some-run"],
+                                     ["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1"]])
+def test_results_that_name_a_file_is_one_line_and_the_file_is_untouched(tmp_path, command):
+    results = tmp_path / "records.jsonl"
+    results.write_text("{}\n")
+    proc = bench(*command, "--results", str(results), cwd=tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1 and "is a file" in lines[0], proc.stderr
+    assert results.read_text() == "{}\n" and sorted(p.name for p in tmp_path.iterdir()) == ["records.jsonl"]
+
+
+def test_run_says_what_it_will_cost_and_names_the_best_preset_first(tmp_path):
+    """Before anything runs: the run count and a rough time per run (from earlier records), and
+    for a method run without a preset on an env whose best is one, a line naming it."""
+    proc = bench("run", "--method", "random", "--env", "toy-switching", "--profile", "smoke", "--seeds", "2",
+                 "--results", str(tmp_path))
+    assert proc.returncode == 0 and "2 run(s) to do:" in proc.stderr, proc.stderr
+    line = next(x for x in proc.stderr.splitlines() if "2 x random modes on toy-switching (smoke): " in x)
+    assert line.endswith(" a run") and "roughly" in proc.stderr  # random's rate in the committed records
+    from bench.cli import _best_preset_hints
+    from bench.harness import make_specs
+
+    (spec,) = make_specs(["swmpo"], ["lidar-racing"], [0], "quick", tasks=["modes"])
+    (hint,) = _best_preset_hints([spec], [])
+    assert "preset 'dynamics-focus'" in hint and "--preset best" in hint
+    assert _best_preset_hints([spec], ["best"]) == []
+
+
+def test_the_estimate_prefers_the_same_runs_then_the_methods_rate():
+    import dataclasses
+
+    from bench import estimate, records
+    from bench.harness import make_specs
+
+    specs = make_specs(["hmm"], ["pointmass", "toy-switching"], [0, 1], "quick")
+    base = records.RunRecord("x", "hmm", "pointmass", 5, "quick", "ok", None, {}, {}, {}, 40.0, "", "", "")
+    history = [base, dataclasses.replace(base, wall_time_s=60.0), dataclasses.replace(base, profile="smoke")]
+    per_run = estimate.estimate(specs, history)
+    assert per_run[("hmm", "pointmass", "modes")] == 50.0  # the median of the same runs
+    # toy-switching: none of its own, so hmm's seconds per training transition on pointmass x its budget
+    rate = statistics.median([40.0, 60.0, 40.0 * estimate._units("pointmass", "quick", "modes")
+                              / estimate._units("pointmass", "smoke", "modes")]) \
+        / estimate._units("pointmass", "quick", "modes")
+    assert per_run[("hmm", "toy-switching", "modes")] == pytest.approx(rate * estimate._units("toy-switching",
+                                                                                              "quick", "modes"))
+    assert estimate.estimate(specs, [])[("hmm", "pointmass", "modes")] is None
+    lines = estimate.describe(specs, [], workers=2)
+    assert lines[0] == "4 run(s) to do:" and "no earlier record to estimate from" in lines[1]
+    assert not any("roughly" in line for line in lines)

@@ -79,7 +79,16 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
         if layer == SEARCH_SPACE:
             search_space(spec.id)  # validates it
             continue
-        assert layer == "default" or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
+        if layer == "presets":  # named configurations: they may restate a code default on purpose
+            for name, preset in values.items():
+                assert set(preset) <= set(defaults), (spec.id, name)
+            continue
+        if layer == "best":  # env -> a declared preset, which resolves on that env
+            for env, name in values.items():
+                assert env in suite.envs() and name in table["presets"], (spec.id, env, name)
+                run_params(spec.id, env, preset=name)
+            continue
+        assert layer in ("default", "smoke") or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
         for key, value in (values or {}).items():
             assert key in defaults and defaults[key] is not inspect.Parameter.empty, (spec.id, layer, key)
             assert value != defaults[key], f"{spec.id} {layer}: {key}={value!r} repeats the code default"
@@ -139,3 +148,82 @@ def test_a_matrix_resumes_over_runs_recorded_before_a_param_was_added(tmp_path):
                     protocol=spec.protocol, wall_time_s=1.0, started_at="", version="0", git_commit="x")
     append(old, tmp_path)
     assert spec.run_id in recorded_ok(tmp_path) and old.run_id in recorded_ok(tmp_path)
+
+
+PRESETS = """
+presets:
+  more:
+    n_restarts: 4    # beats the env entry, beaten by --set
+    tol: 0.125
+  diag:
+    covariance_type: diag
+best:
+  pointmass: more
+smoke:
+  n_iter: 3          # the smoke profile's budget: beats the preset, beaten by --set
+  n_restarts: 1
+"""
+
+
+def test_a_preset_sits_between_the_env_entry_and_set_and_smoke_budgets_above_it(layered):
+    from bench.hparams import best_preset, preset_name
+
+    layered.write_text(LAYERS + PRESETS)
+    params = resolve("layered", "pointmass", preset="more")
+    assert (params["n_iter"], params["tol"], params["n_restarts"]) == (11, 0.125, 4)
+    assert resolve("layered", "pointmass", {"n_restarts": 9}, preset="more")["n_restarts"] == 9
+    smoke = resolve("layered", "pointmass", preset="more", profile="smoke")
+    assert (smoke["n_iter"], smoke["n_restarts"], smoke["tol"]) == (3, 1, 0.125)
+    assert resolve("layered", "pointmass", {"n_iter": 5}, preset="more", profile="smoke")["n_iter"] == 5
+    assert resolve("layered", "pointmass", profile="quick")["n_iter"] == 11  # only smoke has a layer
+    # best: the env's own preset, or none; an unknown name is one clear error.
+    assert (best_preset("layered", "pointmass"), best_preset("layered", "salamander")) == ("more", "")
+    assert preset_name("layered", "pointmass", "best") == "more"
+    assert preset_name("layered", "salamander", "best") == ""
+    with pytest.raises(HParamError, match="unknown preset 'mor'; its presets: diag, more"):
+        preset_name("layered", "pointmass", "mor")
+
+
+def test_presets_are_recorded_in_the_spec_hashed_only_when_set(layered):
+    from bench.harness import make_specs
+
+    layered.write_text(LAYERS + PRESETS)
+    plain, = make_specs(["layered"], ["salamander"], [0], "quick", presets=["best"])  # salamander: no best
+    assert plain.preset == "" and "preset" not in plain.to_json()
+    named, = make_specs(["layered"], ["pointmass"], [0], "quick", presets=["best"])
+    assert named.preset == "more" and named.params["n_restarts"] == 4
+    same_params, = make_specs(["layered"], ["pointmass"], [0], "quick", {"n_restarts": 4, "tol": 0.125})
+    assert same_params.params == named.params and same_params.run_id != named.run_id
+    diag, = make_specs(["layered", "hmm"], ["pointmass"], [0], "quick", presets=["diag"])[:1]
+    assert diag.preset == "diag"
+    with pytest.raises(HParamError, match="no method of this run declares it"):
+        make_specs(["hmm"], ["pointmass"], [0], "quick", presets=["diag"])
+    with pytest.raises(HParamError, match="method 'sac' is not in this run"):
+        make_specs(["layered"], ["pointmass"], [0], "quick", presets=["sac.more"])
+
+
+def test_yaml_defaults_and_env_entries_keep_the_papers_algorithm():
+    """The default row of a method with ``paper_values`` is the paper's algorithm: no YAML
+    default or env entry sets one of those hyperparameters to another value (presets may), the
+    code defaults are the paper's values, and the docstring marks each as beyond the paper."""
+    from bench.hparams import SECTIONS
+
+    checked = 0
+    for spec in suite.methods():
+        cls = method_class(spec.id)
+        paper = getattr(cls, "paper_values", {})
+        if not paper or spec.hparams_file is None:
+            continue
+        defaults = signature_defaults(cls)
+        doc = inspect.getdoc(cls)
+        for key, value in paper.items():
+            assert defaults[key] == value, key
+            assert f"{key}: [beyond the paper]" in doc, key
+        table = yaml.safe_load(open(spec.hparams_file)) or {}
+        for block, entries in table.items():
+            if block in SECTIONS and block != "default":
+                continue
+            for key, value in (entries or {}).items():
+                assert key not in paper or value == paper[key], f"{spec.id} {block}: {key}={value!r}"
+        checked += 1
+    assert checked >= 1

@@ -54,6 +54,22 @@ def test_a_one_byte_torn_file_is_kept_apart(tmp_path):
     assert [r.run_id for r in records.load(tmp_path)] == ["a"]
 
 
+
+@pytest.mark.parametrize("bad", [b"\xff\xfe garbage\n", b"\xff\xfe garbage"], ids=["line", "torn"])
+def test_a_line_of_invalid_utf8_is_skipped_like_a_torn_line(tmp_path, bad):
+    records.append(_record("a"), tmp_path)
+    with open(records.records_path(tmp_path), "ab") as fh:
+        fh.write(bad)
+    records.append(_record("b"), tmp_path)
+    assert [r.run_id for r in records.load(tmp_path)] == ["a", "b"]
+    records.append(_record("c"), tmp_path)  # after the bad line too
+    assert [r.run_id for r in records.load(tmp_path)] == ["a", "b", "c"]
+    assert records.records_path(tmp_path).read_bytes().split(b"\n")[1] == b"\xff\xfe garbage"  # kept apart
+    assert records.merge([tmp_path], tmp_path / "out").added == 3
+    records.append(_record("d"), tmp_path / "src")
+    assert records.merge([tmp_path / "src"], tmp_path).added == 1
+    assert [r.run_id for r in records.load(tmp_path)] == ["a", "b", "c", "d"]
+
 @pytest.mark.parametrize("foreign", ["3", "[1, 2]", '"text"', "null", "true", '{"not": "a record"}', "{",
                                      '{"run_id": "x"}'])
 def test_foreign_lines_are_skipped_not_raised(tmp_path, foreign):

@@ -43,7 +43,7 @@ def test_report_is_written_with_its_figures_and_is_deterministic(written):
     links = re.findall(r"!\[[^]]*\]\(([^)]+)\)", text)
     assert len(links) == 7 and all((first.parent / link).stat().st_size > 5_000 for link in links)
     # A configuration has its own row, with the id the figures label it by.
-    assert re.search(r"\| pointmass \| hmm \| quick \| [0-9a-f]{8} \| decode=filter \|  \| 1 \| 0 \|", text)
+    assert re.search(r"\| pointmass \| hmm \| quick \| [0-9a-f]{8} \|  \| decode=filter \|  \| 1 \| 0 \|", text)
     assert "`random-pointmass-s7-defaul` | ValueError: boom |" in text
     assert "- `abc123`: 33" in text and "| numpy | 2.4.6 (33) |" in text
     assert "| pointmass | oracle | modes | quick | 0-2 | 3 | 0 | 33.0 s |" in text
@@ -54,7 +54,7 @@ def test_report_rows_are_the_leaderboards(results, written):
     for task in leaderboard.BOARDS:
         table = leaderboard.table(task, results)
         for _, row in table.iterrows():
-            cells = (row["env"], row["method"], row["profile"], row["config"], row["settings"])
+            cells = (row["env"], row["method"], row["profile"], row["config"], row["preset"], row["settings"])
             assert "| " + " | ".join(cells) + " |" in text
 
 

@@ -52,26 +52,29 @@ def test_a_bad_search_space_is_one_clear_error(hmm_yaml):
 def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, hmm_yaml):
     results, studies = tmp_path / "runs", tmp_path / "studies"
     lines = []
-    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000,), results, studies, progress=lines.append)
+    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000, 1001), results, studies, progress=lines.append)
     assert first.n_trials == 2 and len(lines) == 2 and first.path.exists()
     # Trial 0 is the configuration hmm runs with now, so the study's best is never below it.
     current = tune.current_values("hmm", "toy-switching", tune.search_space("hmm"))
     assert current == {k: resolve("hmm", "toy-switching")[k] for k in tune.search_space("hmm")}
     assert lines[0].endswith(json.dumps(current))
     runs = records.load(results)
-    assert {r.seed for r in runs} == {1000} and all(r.status == "ok" for r in runs)
-    assert first.best_value == max(r.metrics["levenshtein_accuracy"] for r in runs)
+    assert {r.seed for r in runs} == {1000, 1001} and all(r.status == "ok" for r in runs)
+    by_trial: dict[str, list[float]] = {}  # a trial's objective: the mean over its dev seeds
+    for r in runs:
+        by_trial.setdefault(json.dumps(r.params, sort_keys=True), []).append(r.metrics["levenshtein_accuracy"])
+    assert first.best_value == max(sum(v) / len(v) for v in by_trial.values())
     assert set(first.best_params) == set(tune.search_space("hmm"))
     # Resuming to 3 trials runs exactly one more; the first two come from the journal.
-    second = tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    second = tune.tune("hmm", "toy-switching", 3, "smoke", (1000, 1001), results, studies, progress=lines.append)
     assert second.n_trials == 3 and len(lines) == 3 and second.best_value >= first.best_value
     # Asking for no more trials than the study holds runs nothing and leaves its journal as it was.
     journal = second.path.read_bytes()
-    again = tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    again = tune.tune("hmm", "toy-switching", 3, "smoke", (1000, 1001), results, studies, progress=lines.append)
     assert again.best_params == second.best_params and len(lines) == 3
     assert second.path.read_bytes() == journal
     with pytest.raises(ValueError, match="other seeds"):
-        tune.tune("hmm", "toy-switching", 4, "smoke", (1000, 1001), results, studies)
+        tune.tune("hmm", "toy-switching", 4, "smoke", (1000, 1002), results, studies)
 
     before = hmm_yaml.read_text()
     tune.write_best(second)
@@ -96,7 +99,7 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
 def test_cli_tune_reports_the_best_and_no_write_leaves_the_yaml(tmp_path, hmm_yaml, capsys):
     before = hmm_yaml.read_text()
     assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--profile", "smoke",
-                 "--seed", "1000", "--no-write", "--studies", str(tmp_path / "s"),
+                 "--seed", "1000", "--seed", "1001", "--no-write", "--studies", str(tmp_path / "s"),
                  "--results", str(tmp_path / "r")]) == 0
     out = capsys.readouterr().out
     assert "hmm toy-switching trial 0" in out and "best levenshtein_accuracy" in out and "not written" in out
@@ -143,9 +146,9 @@ def test_a_resumed_study_proposes_new_values_and_finishes_a_cut_off_trial(tmp_pa
 
     results, studies = tmp_path / "runs", tmp_path / "studies"
     lines = []
-    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000,), results, studies, progress=lines.append)
+    first = tune.tune("hmm", "toy-switching", 2, "smoke", (1000, 1001), results, studies, progress=lines.append)
     # Resumed in a new call, the sampler does not restart its stream: trial 2 is not trial 1 again.
-    tune.tune("hmm", "toy-switching", 3, "smoke", (1000,), results, studies, progress=lines.append)
+    tune.tune("hmm", "toy-switching", 3, "smoke", (1000, 1001), results, studies, progress=lines.append)
     values = _trial_values(lines)
     assert len(values) == 3 and values[2] != values[1]
     # A trial cut off mid-way (the process killed) stays RUNNING in the journal; the next call
@@ -153,7 +156,7 @@ def test_a_resumed_study_proposes_new_values_and_finishes_a_cut_off_trial(tmp_pa
     storage = JournalStorage(JournalFileBackend(str(first.path)))
     study = optuna.load_study(study_name=first.path.stem, storage=storage)
     cut = tune.suggest(study.ask(), tune.search_space("hmm"))
-    resumed = tune.tune("hmm", "toy-switching", 4, "smoke", (1000,), results, studies, progress=lines.append)
+    resumed = tune.tune("hmm", "toy-switching", 4, "smoke", (1000, 1001), results, studies, progress=lines.append)
     assert resumed.n_trials == 4 and _trial_values(lines)[3] == cut
     states = [t.state for t in optuna.load_study(study_name=first.path.stem, storage=storage).trials]
     assert states.count(optuna.trial.TrialState.FAIL) == 1 and optuna.trial.TrialState.RUNNING not in states
@@ -181,3 +184,31 @@ def test_a_trials_seeds_run_in_parallel_with_the_same_result(tmp_path, hmm_yaml,
 
     assert scores(tmp_path / "r2") == scores(tmp_path / "r1") and len(scores(tmp_path / "r2")) == 4
     assert {r.seed for r in records.load(tmp_path / "r2")} == set(seeds)
+
+
+def test_studies_of_other_envs_propose_other_trials_and_tpe_starts_within_the_budget():
+    """Seeded from its own name, each study draws its own proposals (a shared seed made every
+    study the same fixed sweep), and a third of a small budget is random start-up, the rest TPE."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    space = {"x": {"type": "float", "low": 0.0, "high": 1.0}, "k": {"type": "int", "low": 1, "high": 9}}
+    proposals = {}
+    for name in ("hmm-pointmass-quick", "hmm-lidar-racing-quick"):
+        study = optuna.create_study(direction="maximize", sampler=tune.make_sampler(name, 6, 0))
+        study.enqueue_trial({"x": 0.5, "k": 3})  # trial 0: the current configuration, as tune() does
+        study.optimize(lambda t: -abs(tune.suggest(t, space)["x"] - 0.3), n_trials=6)
+        proposals[name] = [t.params for t in study.trials[1:]]
+        assert study.sampler._n_startup_trials == tune.startup_trials(6) == 2
+    first, second = proposals.values()
+    assert all(a != b for a, b in zip(first, second))
+    assert tune.sampler_seed("a", 0) != tune.sampler_seed("a", 3)  # a resumed study does not replay
+    assert tune.startup_trials(1) == 1 and tune.startup_trials(12) == 4
+
+
+def test_a_study_needs_two_development_seeds(tmp_path, capsys):
+    with pytest.raises(ValueError, match="at least 2 distinct development seeds"):
+        tune.check_dev_seeds([1000, 1000])
+    assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--dev-seeds", "1",
+                 "--studies", str(tmp_path)]) == 2
+    assert "--dev-seeds must be at least 2" in capsys.readouterr().err

@@ -11,11 +11,8 @@ pointmass:
   # dynamics_dims).
   obs_dims: dynamics
 multi-pointmass:
-  # As pointmass; and the errors on the agent's own velocity only: the other agent's slots change
-  # with the other agent's mode (quick, seed 0: 0.48 levenshtein accuracy with all dims, 0.58 with
-  # obs_dims only, 0.92 with both on the env's dynamics_dims).
+  # As pointmass (the error dims, beyond the paper, are the preset error-dynamics).
   obs_dims: dynamics
-  error_dims: dynamics
 search_space:  # bench tune (bench/tune.py): only the paper's stages' knobs, so a tuned default stays the paper's algorithm
   z_dim: {type: int, low: 1, high: 4}
   beta: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
@@ -47,3 +44,52 @@ bipedal-hardcore:
   n_restarts: 4
   primitive_epochs: 67.94951385300342
   z_dim: 4
+# Named configurations beyond the paper's algorithm (bench run --preset NAME; methods/swmpo/method.py
+# documents each hyperparameter). A preset is applied over the env entry, and --set over it.
+presets:
+  dynamics-focus:
+    # The networks read and score the dims that carry the dynamics only (lidar-racing: the car's speed
+    # and yaw rate, not the LiDAR ranges), 8 restarts and 8 hard-EM rounds, the FSM synthesised from all
+    # unlabelled data; Eq. 1 and the primitives at the code's budgets.
+    obs_dims: dynamics
+    error_dims: dynamics
+    n_restarts: 8
+    refine_rounds: 8
+    synthesis_data: all
+    beta: 0.001
+    eps_quantile: 0.05
+    eq1_epochs: 60.0
+    primitive_epochs: 40.0
+    z_dim: 2
+  residual-sticky:
+    # Stage 2 clusters a monolithic model's windowed residuals instead of Eq. 1's soft modes, one
+    # re-partition by the primitives' windowed errors, decoded by a sticky chain.
+    partition_input: residual
+    repartition_rounds: 1
+    n_restarts: 1
+    switch_rate: 0.01
+    viterbi_temperature: 0.1
+  residual:
+    # The residual partition alone.
+    partition_input: residual
+  history:
+    # A delay embedding [o_t, o_t - o_{t-1}, o_{t-1} - o_{t-2}] for an observation that hides part of the
+    # state, with linear primitives.
+    history: 3
+    primitive_depth: 0
+  error-dynamics:
+    # Errors on the env's dynamics dims only (multi-pointmass: the agent's own velocity; the other
+    # agent's slots change with the other agent's mode).
+    error_dims: dynamics
+# Each env's best known configuration (bench run --preset best); the leaderboard's rows show the numbers.
+best:
+  lidar-racing: dynamics-focus
+  salamander: residual-sticky
+  cheetah-terrain: residual
+  three-mode: history
+  multi-pointmass: error-dynamics
+# Smoke-profile budgets (the test suite's runs), applied over the env entry and any preset.
+smoke:
+  n_restarts: 1
+  refine_rounds: 1
+  max_steps: 300

@@ -141,11 +141,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eq1_predictor: ``"linear"`` (z-conditioned affine) or ``"mlp"``.
         beta: weight of the KL regulariser on z (standardised-MSE units).
         eq1_epochs: Eq. 1 budget in passes over the offline transition pairs.
-        eq1_window: the encoder reads the mean of its input rows over this many transitions
+        eq1_window: [beyond the paper] the encoder reads the mean of its input rows over this many transitions
             ending at t - 1 (1: the paper's one transition; choice, ``mode_inference`` module). On
             salamander the partition SWMPO finds switches every ~4.5 steps, half the 8-10 step
             gait cycle (2-2.5 Hz at dt 0.05 s): it splits the cycle's phases, not the media.
-        partition_input: what stage 2 clusters: ``"eq1"`` (the paper's z) or ``"residual"`` (the
+        partition_input: [beyond the paper] what stage 2 clusters: ``"eq1"`` (the paper's z) or ``"residual"`` (the
             windowed residuals of one forward model of the primitives' shape trained on all
             offline transitions for ``primitive_epochs``; stage 2 above, ``residual`` module).
             Salamander dev seeds 1000 / 1001: stage-2 agreement with the media 0.854 / 0.822 at a
@@ -156,7 +156,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             partition (the residuals barely depend on the seed), 0 or 8 rounds 0.889 / 0.892.
             A mode that changes a gain around a zero-mean state leaves no bias: toy-switching stays
             near chance (0.56 at a 21-step window, the tests' small budget).
-        history: observations each transition reads (1: the paper's o_t); h > 1 appends the
+        history: [beyond the paper] observations each transition reads (1: the paper's o_t); h > 1 appends the
             h - 1 latest differences ``o_t - o_{t-1}``, ... (``history`` module; modes task only:
             the FSM world model steps on the env's own observation). ``obs_dims`` and
             ``error_dims`` keep indexing the raw observation. three-mode (a 1-D emission of a
@@ -165,7 +165,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             history 2 0.583 / 0.761, history 4 0.584 / 0.429.
         residual_window: transitions in the centred window of ``partition_input="residual"`` and
             of ``repartition_rounds``.
-        repartition_rounds: after the primitives on the stage-2 partition, this many times:
+        repartition_rounds: [beyond the paper] after the primitives on the stage-2 partition, this many times:
             k-means on the centred-window mean of their log errors (``residual`` module) gives a
             new partition and the primitives are trained afresh on it (choice, not in the paper),
             before the hard-EM rounds. Salamander dev seeds 1000-1003 (``partition_input=
@@ -177,7 +177,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         refine_rounds, refine_epochs: hard-EM rounds after that, and the budget of each. Lidar-racing
             dev seeds 1002 / 1004 (as under ``n_restarts``): 3 rounds 0.936 / 0.908 test accuracy,
             8 rounds 0.956 / 0.922, 15 rounds 0.944 / 0.951.
-        refine_assign: how each round (and the final offline labelling) assigns transitions to
+        refine_assign: [beyond the paper] how each round (and the final offline labelling) assigns transitions to
             primitives: ``"error"``, ``"likelihood"`` or ``"viterbi"`` (stage 3 above).
         min_steps, max_steps: every training budget is ``epochs * N / rows per step`` Adam
             steps clipped to [min_steps, max_steps], so fit time stays bounded on big datasets
@@ -193,7 +193,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         auto_candidates: the k tried by ``n_modes="auto"``.
         obs_dims: observation dims the networks read (None: all); they predict every dim's
             change. Per env, like hmm's ``obs_dims``: PointMass's positions carry no dynamics.
-        error_dims: observation dims whose predicted change identifies the mode (None: all, the
+        error_dims: [beyond the paper] observation dims whose predicted change identifies the mode (None: all, the
             paper): Eq. 1's input and target, and the primitive errors that label, prune, select
             restarts, decode and feed the predicates. The primitives still learn and predict the
             change of every dim, so the FSM stays a full world model. ``"dynamics"``: the env's
@@ -203,14 +203,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             as inputs a primitive can tell where on the track it is and fit two surfaces at once
             (gravel with part of mud, offline partition ~0.65 whatever ``refine_assign``); reading
             speed, yaw rate and actions only, dev seeds 1000/1001 reach 0.983/0.982 test accuracy.
-        switch_rate: the per-step switch probability of the sticky chain that ``refine_assign=
+        switch_rate: [beyond the paper] the per-step switch probability of the sticky chain that ``refine_assign=
             "viterbi"`` and ``decode="viterbi"`` read; None: estimated from the current labels (the
             refinement) and from the synthesis labels (decoding). A prior on how long modes last
             (choice, not in the paper). On salamander the partition SWMPO finds switches every
             ~4.5 steps (rate 0.21-0.23, quick seeds 7-9), a split by gait phase that explains the
             transitions as well as the medium does (mean best-primitive error 0.075-0.087 vs 0.090
             for primitives trained on the true modes, dev seed 1000); an estimated rate keeps it.
-        restart_select: which restart is kept: ``"error"`` (lowest mean best-primitive error) or
+        restart_select: [beyond the paper] which restart is kept: ``"error"`` (lowest mean best-primitive error) or
             ``"likelihood"`` (lowest negative log-likelihood per transition of its refined offline
             labels under the chain ``decode="viterbi"`` reads: each state's Gaussian emission with
             its median in-state error as variance, plus the switch cost at ``switch_rate`` or the
@@ -220,7 +220,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             the 0.60 one (test accuracy 0.589); the likelihood ranks the six in the order of their
             agreement but one swap and keeps the 0.84 one (test 0.866). A phase split pays for its
             many switches and for states whose own errors are spread wide.
-        synthesis_data: the episodes stage 5 reads: ``"active"`` (the paper's) or ``"all"`` (the
+        synthesis_data: [beyond the paper] the episodes stage 5 reads: ``"active"`` (the paper's) or ``"all"`` (the
             offline and active episodes; stage 5 above). Control re-syntheses add to the same.
         decode: how ``predict_modes`` labels a whole episode: ``"viterbi"``, ``"segment"`` or
             ``"track"`` (``decoding`` module doc).
@@ -247,6 +247,11 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         seed: seeds every stage.
     """
 
+    # The paper's value of each hyperparameter whose other values go beyond it (marked so in Args):
+    # the code defaults and the YAML's default and env entries keep these; presets may not.
+    paper_values = {"eq1_window": 1, "partition_input": "eq1", "history": 1, "repartition_rounds": 0,
+                    "refine_assign": "error", "error_dims": None, "switch_rate": None, "restart_select": "error",
+                    "synthesis_data": "active"}
     # history: a modes-task choice; a control run keeps the env's own observation (and ignores it).
     task_params = {"control": CONTROL_PARAMS, "modes": ("history",)}
     param_constraints = {
