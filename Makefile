@@ -1,5 +1,5 @@
-# Two entry points for a fresh machine with Python 3.11: `make demo` and `make test`.
-# Both create (once) and reuse the virtual environment in .venv.
+# Entry points for a fresh machine with Python 3.11: `make demo`, `make test` (the fast tier) and
+# `make test-all` (the full tier, what CI runs). All create (once) and reuse the virtual environment in .venv.
 PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
@@ -7,7 +7,7 @@ STAMP := $(VENV)/.modebench-installed
 SSM_STAMP := $(VENV)/.ssm-installed
 RESULTS ?= results/demo
 
-.PHONY: install ssm demo test coverage mutate lint perf clean
+.PHONY: install ssm demo test test-all coverage mutate lint perf clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,12 +26,21 @@ install: $(STAMP) $(SSM_STAMP)
 
 ssm: $(SSM_STAMP)
 
+# The suite's point in about two minutes: the quick profile's data and budgets on pointmass, 2 seeds.
 demo: install
-	$(BIN)/bench run --method oracle --method random --method hmm --method swmpo --env pointmass --profile smoke --results $(RESULTS)
+	$(BIN)/bench run --method oracle --method random --method hmm --method swmpo --env pointmass --profile quick \
+		--seeds 2 --task modes --results $(RESULTS)
 	$(BIN)/bench leaderboard --results $(RESULTS) --out $(RESULTS)
+	$(BIN)/bench report --results $(RESULTS) --out $(RESULTS)/report
 
+# Fast tier (<= 10 minutes on 2 cores): unit and property tests and a covering smoke design
+# (tests/tiers.py). The full tier adds the smoke product, the slow end-to-end checks and Ray.
+FAST := not slow and not matrix and not ray
 test: install
-	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "$(FAST)" --durations=20
+
+test-all: install
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=20
 
 # The same run with a line-coverage summary. Not part of `make test`: tracing slows Python-bound
 # code by about half (env rollouts 6.4 s -> 9.7 s), enough to push the slowest smoke runs (rslds)

@@ -1,7 +1,8 @@
 """What a matrix will cost, said before it starts: a rough wall time per run from earlier records.
 
-Two sources, best first: the median wall time of earlier ``ok`` records of the same method, env,
-task and profile (in the run's results folder and the suite's committed ``records/``); else the
+Three sources, best first, from earlier ``ok`` records (the run's results folder and the suite's
+committed ``records/``): the median wall time of runs of the same method, env, task, profile and
+hyperparameters; else of the same method, env, task and profile in any configuration; else the
 method's median time per unit of budget in any env's records (per training transition for
 ``modes``, per real step for ``control``) times this env's budget. Rough by design: a tuned
 configuration, a preset or a loaded machine moves it; it is printed, never used to decide.
@@ -9,6 +10,7 @@ configuration, a preset or a loaded machine moves it; it is printed, never used 
 
 from __future__ import annotations
 
+import json
 import statistics
 from collections import defaultdict
 from collections.abc import Iterable
@@ -44,11 +46,17 @@ def earlier_records(results_dir: str | Path) -> list[RunRecord]:
     return out
 
 
+def _config(params: dict) -> str:
+    return json.dumps(params, sort_keys=True, default=str)
+
+
 def estimate(specs: Iterable[RunSpec], history: Iterable[RunRecord]) -> dict[tuple[str, str, str], float | None]:
     """(method, env, task) -> rough seconds per run of ``specs`` (None: no record to go by)."""
+    same: dict[tuple, list[float]] = defaultdict(list)
     exact: dict[tuple, list[float]] = defaultdict(list)
     rate: dict[tuple, list[float]] = defaultdict(list)
     for r in history:
+        same[(r.method, r.env, r.task, r.profile, _config(r.params))].append(r.wall_time_s)
         exact[(r.method, r.env, r.task, r.profile)].append(r.wall_time_s)
         if r.env in suite.envs() and r.profile in suite.envs().spec(r.env).profiles:
             units = _units(r.env, r.profile, r.task)
@@ -59,7 +67,9 @@ def estimate(specs: Iterable[RunSpec], history: Iterable[RunRecord]) -> dict[tup
         key = (s.method, s.env, s.task)
         if key in out:
             continue
-        if exact[(*key, s.profile)]:
+        if same[(*key, s.profile, _config(s.params))]:
+            out[key] = statistics.median(same[(*key, s.profile, _config(s.params))])
+        elif exact[(*key, s.profile)]:
             out[key] = statistics.median(exact[(*key, s.profile)])
         elif rate[(s.method, s.task)]:
             out[key] = statistics.median(rate[(s.method, s.task)]) * _units(s.env, s.profile, s.task)

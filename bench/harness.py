@@ -205,6 +205,17 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
     return specs
 
 
+def _caches_beside_the_data() -> None:
+    """torch's compile cache (created on first import of torch._dynamo, which SB3's optimiser
+    step pulls in) defaults to the temp directory: keep it beside the dataset cache, so a run
+    writes nothing outside its results folder and the suite's caches."""
+    import os
+
+    from bench.data import data_root
+
+    os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(data_root().parent / "torchinductor"))
+
+
 def _seed_everything(seed: int) -> None:
     import torch
 
@@ -283,6 +294,7 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     with captured_warnings() as caught:
         try:
             label = settings(spec.method, spec.env, spec.params, spec.task, spec.profile)
+            _caches_beside_the_data()
             _seed_everything(spec.seed)
             limit = spec.protocol.get("fit_time_limit_s")
             what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"

@@ -164,7 +164,9 @@ def test_the_estimate_prefers_the_same_runs_then_the_methods_rate():
     base = records.RunRecord("x", "hmm", "pointmass", 5, "quick", "ok", None, {}, {}, {}, 40.0, "", "", "")
     history = [base, dataclasses.replace(base, wall_time_s=60.0), dataclasses.replace(base, profile="smoke")]
     per_run = estimate.estimate(specs, history)
-    assert per_run[("hmm", "pointmass", "modes")] == 50.0  # the median of the same runs
+    assert per_run[("hmm", "pointmass", "modes")] == 50.0  # the median of the same method x env x profile
+    same = dataclasses.replace(base, wall_time_s=7.0, params=json.loads(json.dumps(specs[0].params)))
+    assert estimate.estimate(specs, [*history, same])[("hmm", "pointmass", "modes")] == 7.0  # its own config
     # toy-switching: none of its own, so hmm's seconds per training transition on pointmass x its budget
     rate = statistics.median([40.0, 60.0, 40.0 * estimate._units("pointmass", "quick", "modes")
                               / estimate._units("pointmass", "smoke", "modes")]) \

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import tiers
 import torch
 
 from bench import suite
@@ -25,8 +26,10 @@ CONTROL_METHODS = [m.id for m in suite.methods() if "control" in m.capabilities]
 CONTROL_ENVS = [s.id for s in suite.envs() if s.budget("smoke").rl_steps > 0]  # rl_steps 0: no control task
 
 
-@pytest.mark.parametrize("method", CONTROL_METHODS)
-@pytest.mark.parametrize("env", CONTROL_ENVS)
+FAST_PAIRS = tiers.covering(CONTROL_ENVS, CONTROL_METHODS)  # every control method once in the fast tier
+
+
+@pytest.mark.parametrize("env, method", tiers.product(CONTROL_ENVS, CONTROL_METHODS, FAST_PAIRS))
 def test_control_smoke_matrix(env, method, monkeypatch):
     steps = {"n": 0}
     real_step = StepCounter.step
@@ -157,3 +160,14 @@ class _Drift:
 
     def step(self, state, obs, action, rng=None):
         return np.asarray(obs) + 0.05, None
+
+
+def test_a_sac_run_writes_nothing_to_the_temp_directory(tmp_path, monkeypatch):
+    """SB3's default logger made an empty ``SB3-<date>`` folder in the temp directory per run."""
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)  # torch's cache goes beside the datasets
+    record = run_one(make_specs(["sac"], ["toy-switching"], [1], "smoke", tasks=["control"])[0])
+    assert record.status == "ok", record.error
+    assert not list(tmp_path.iterdir())

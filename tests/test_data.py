@@ -128,3 +128,17 @@ def test_concurrent_processes_collect_a_dataset_once(tmp_path):
     assert len((log / "layout-0").read_text().split()) == 1  # collected once, read once from the cache
     assert len((log / "layout-1").read_text().split()) == 1
     assert outs[0][0] == outs[1][0] and outs[0][0] != outs[2][0]
+
+
+def test_a_run_on_a_repaired_dataset_says_so_in_its_record(capsys):
+    from bench import protocol
+    from bench.harness import make_specs, run_one
+
+    (spec,) = make_specs(["random"], ["toy-switching"], [31], "smoke")
+    assert run_one(spec).status == "ok" and "data_repairs" not in run_one(spec).info
+    request = protocol.data_requests(spec.env, spec.protocol)["test"][0]
+    _damage(data._dataset_dir(request) / "data", "truncated-hdf5")
+    record = run_one(spec)
+    assert record.status == "ok", record.error
+    (note,) = record.info["data_repairs"]
+    assert note["dataset"] == request.dataset_id and ".corrupt-" in note["moved_to"]

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tiers
 
 from bench import records, suite
 from bench.harness import make_specs, run_one
@@ -28,10 +29,18 @@ MODE_METHODS = [m.id for m in METHODS if "modes" in m.capabilities]
 
 
 NON_TERMINATING = ("toy-switching", "salamander")  # their cards: episodes end only at the time limit
+REFERENCES = ("oracle", "random")  # every env runs these in the fast tier too
+FAST_PAIRS = tiers.covering(ENVS.ids(), MODE_METHODS, REFERENCES)
 
 
-@pytest.mark.parametrize("method", MODE_METHODS)
-@pytest.mark.parametrize("env", ENVS.ids())
+def test_the_fast_tier_covers_every_env_and_method():
+    assert {m for _, m in FAST_PAIRS} == set(MODE_METHODS)
+    for env in ENVS.ids():
+        methods = {m for e, m in FAST_PAIRS if e == env}
+        assert set(REFERENCES) <= methods and methods - set(REFERENCES), env
+
+
+@pytest.mark.parametrize("env, method", tiers.product(ENVS.ids(), MODE_METHODS, FAST_PAIRS))
 def test_smoke_matrix(env, method):
     spec = make_specs([method], [env], [0], "smoke")[0]
     record = run_one(spec)

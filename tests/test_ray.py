@@ -13,7 +13,7 @@ ray = pytest.importorskip("ray")
 from bench import executors  # noqa: E402
 from bench.harness import make_specs, prepare_data  # noqa: E402
 
-pytestmark = pytest.mark.xdist_group("ray")  # one Ray instance, on one xdist worker
+pytestmark = [pytest.mark.xdist_group("ray"), pytest.mark.ray]  # one Ray instance, on one xdist worker
 
 TIMING = ("fit_time_s", "predict_time_s", "learn_time_s")
 

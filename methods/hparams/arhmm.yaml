@@ -21,3 +21,7 @@ bipedal-hardcore:
   # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
 cheetah-terrain:
   # bench tune: study arhmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3798 (the code's defaults)
+# Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
+smoke:
+  n_restarts: 1
+  num_em_iters: 10

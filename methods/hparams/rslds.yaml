@@ -36,3 +36,8 @@ lidar-racing:
   # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995
   n_restarts: 2
   num_iters: 15
+# Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
+smoke:
+  n_restarts: 1
+  num_iters: 5
+  init_em_iters: 5

@@ -29,3 +29,8 @@ bipedal-hardcore:
   emission_variance: 0.0001043976602988657
   n_restarts: 1
   num_iters: 40
+# Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
+smoke:
+  n_restarts: 1
+  num_iters: 5
+  init_em_iters: 5
