@@ -262,11 +262,18 @@ def fsm_diagrams(records: Sequence[RunRecord], out_dir: str | Path) -> list[Path
     return paths
 
 
+def named_configuration(record: RunRecord) -> bool:
+    """A method's default or one of its presets, not an ad-hoc ``--set`` configuration."""
+    return bool(row_preset(record)) or row_settings(record) == "default"
+
+
 def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[str], np.ndarray]:
     """Group labels and (G, G) P(row > column) of the task's headline metric over seeds
-    (``stats.probability_of_improvement``), averaged over the envs both ran; NaN where none."""
+    (``stats.probability_of_improvement``), averaged over the envs both ran; NaN where none.
+    Only named configurations (``named_configuration``): the boards hold every other one, and
+    thirty rows made the matrix unreadable."""
     metric = HEADLINE[task]
-    runs = [r for r in latest_ok(records, task) if metric in r.metrics]
+    runs = [r for r in latest_ok(records, task) if metric in r.metrics and named_configuration(r)]
     with_profile = len({r.profile for r in runs}) > 1  # the same labels in every env
     per_env = [{label: np.array([r.metrics[metric] for r in rs])
                 for label, rs in groups(env_runs, with_profile).items()} for env_runs in _by_env(runs).values()]
@@ -285,14 +292,15 @@ def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[st
 def probability_of_improvement(records: Sequence[RunRecord], out_dir: str | Path) -> list[Path]:
     """``probability_of_improvement.png``: per task with at least two groups, a matrix of
     P(row > column) on the headline metric (modes: levenshtein_accuracy, control:
-    final_eval_return), averaged over shared envs; rows by their mean."""
+    final_eval_return) among the named configurations, averaged over shared envs; rows by
+    their mean; each panel as wide as its matrix."""
     panels = [(task, *improvement_matrix(records, task)) for task in HEADLINE]
     panels = [p for p in panels if len(p[1]) > 1]
     if not panels:
         return []
-    size = max(len(p[1]) for p in panels)
-    fig = Figure(figsize=(len(panels) * (3.0 + 0.6 * size), 2.5 + 0.5 * size), layout="constrained")
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    sizes = [len(p[1]) for p in panels]
+    fig = Figure(figsize=(sum(3.0 + 0.6 * n for n in sizes), 2.5 + 0.5 * max(sizes)), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False, width_ratios=[3.0 + 0.6 * n for n in sizes])[0]
     for ax, (task, labels, matrix) in zip(axes, panels):
         image = ax.imshow(matrix, vmin=0, vmax=1, cmap="RdBu")
         for (i, j), v in np.ndenumerate(matrix):

@@ -6,6 +6,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # board regeneration from every committed record: the full tier
+
 ROOT = Path(__file__).resolve().parent.parent
 RECORDS = "records/quick"
 

@@ -168,6 +168,7 @@ def test_reward_and_termination_fns_agree_with_step(data):
     np.testing.assert_array_equal(BipedalHardcoreEnv.termination_fn(obs, act, nxt), terms)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_behaviour_policy_visits_every_mode(data):
     offline, active = data
     labels = np.concatenate([ep.transition_modes for ep in offline])
@@ -176,6 +177,7 @@ def test_behaviour_policy_visits_every_mode(data):
     assert set(np.concatenate([ep.transition_modes for ep in active])) <= set(labels)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_modes_identifiable_from_transitions(data):
     offline, active = data
     y = np.concatenate([ep.transition_modes for ep in offline])
@@ -187,6 +189,7 @@ def test_modes_identifiable_from_transitions(data):
     assert accuracy >= 0.9 and accuracy >= majority + 0.2, (accuracy, majority)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_mode_is_a_property_of_the_observation(data):
     """Stands in for the contract's distinctness check (an expected failure here, see
     WEAK_DISTINCTNESS in tests/test_envs.py) with what holds with margin: the terrains differ in

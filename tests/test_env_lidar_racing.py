@@ -187,6 +187,7 @@ def test_behaviour_policy_covers_every_surface_and_curve_type_without_early_cras
     assert np.median([len(ep) for ep in episodes]) >= 150
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_surface_identifiable_on_the_held_out_layout():
     offline, active = _offline(), _active()
     x, y = transition_features(offline), np.concatenate([e.transition_modes for e in offline])
@@ -197,6 +198,7 @@ def test_surface_identifiable_on_the_held_out_layout():
     assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), (acc, majority)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_surfaces_have_distinct_dynamics():
     """Per-surface forests predicting the change of the car's dynamic state (speed, yaw rate)
     from (o, a) fit their own surface's active-layout transitions far better than the others'.

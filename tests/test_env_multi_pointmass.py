@@ -333,6 +333,7 @@ def _data(n_offline: int, n_active: int, **kwargs) -> tuple[list, list]:
     return offline, episodes(ACTIVE, n_active, 99_000)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_without_collisions_the_modes_are_identifiable_and_distinct_from_single_transitions():
     """The suite's single-transition checks (tests/test_envs.py) are expected to fail here only
     because of the collisions: with them off (the wake on) the modes pass both."""

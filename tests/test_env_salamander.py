@@ -109,6 +109,7 @@ def test_reward_fn_matches_step_and_episodes_end_only_at_the_time_limit():
     assert not env.termination_fn(wild[0], wild[1][:, :12], wild[2]).any()
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_behaviour_policy_mode_shares():
     modes = np.concatenate([ep.transition_modes for ep in _offline()])
     shares = np.bincount(modes, minlength=2) / len(modes)
@@ -117,6 +118,7 @@ def test_behaviour_policy_mode_shares():
     assert any(np.any(np.diff(ep.modes) != 0) for ep in _offline())
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_mode_identifiable_on_held_out_layout():
     offline, active = _offline(), _active()
     y = np.concatenate([ep.transition_modes for ep in offline])
@@ -128,6 +130,7 @@ def test_mode_identifiable_on_held_out_layout():
     assert acc >= 0.9 and acc >= majority + 0.5 * (1 - majority), (acc, majority)
 
 
+@pytest.mark.slow  # mode statistics on larger data: the full tier
 def test_per_mode_forward_models_are_distinct():
     """Per-mode forest forward models of o' - o: each predicts its own mode's held-out-layout
     transitions with clearly lower error than the other mode's model."""

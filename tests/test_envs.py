@@ -269,6 +269,7 @@ def test_rgb_array_render_without_display(spec):
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 0
 
 
+@pytest.mark.slow  # env statistics on quick-size data: the full tier
 @pytest.mark.parametrize("spec", SPECS, ids=ids)
 def test_behaviour_policy_visits_every_mode(spec):
     shares = mode_shares(_offline(spec.id), spec.n_modes)
@@ -285,6 +286,7 @@ SINGLE_STEP_AMBIGUOUS = {"three-mode": "1-D emission of a 2-D latent: single tra
                          "multi-pointmass": "collision impulses: single transitions reach 0.87, not 0.9"}
 
 
+@pytest.mark.slow  # env statistics on quick-size data: the full tier
 @pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=SINGLE_STEP_AMBIGUOUS[s.id],
                                                                            strict=False))
                                   if s.id in SINGLE_STEP_AMBIGUOUS else s for s in SPECS], ids=ids)
@@ -314,6 +316,7 @@ DYNAMIC_SPECS = [s for s in SPECS if not s.observational_modes]
 OBSERVATIONAL_SPECS = [s for s in SPECS if s.observational_modes]
 
 
+@pytest.mark.slow  # env statistics on quick-size data: the full tier
 @pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=WEAK_DISTINCTNESS[s.id], strict=False))
                                   if s.id in WEAK_DISTINCTNESS else s for s in DYNAMIC_SPECS],
                          ids=[s.id for s in DYNAMIC_SPECS])
@@ -329,6 +332,7 @@ def test_modes_have_distinct_dynamics(spec):
         assert row[m] < 0.7 * min(others), (spec.mode_names[m], row)
 
 
+@pytest.mark.slow  # env statistics on quick-size data: the full tier
 @pytest.mark.parametrize("spec", OBSERVATIONAL_SPECS, ids=lambda s: s.id)
 def test_observational_modes_are_identifiable_from_the_observation_alone(spec):
     """An env whose modes differ in what the observation shows rather than in the dynamics (the

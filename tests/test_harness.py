@@ -58,7 +58,7 @@ def test_smoke_matrix(env, method):
     if env in NON_TERMINATING:
         assert (train, test) == (n_train * budget.episode_steps, n_test * budget.episode_steps)
     assert 0 < train <= n_train * budget.episode_steps and 0 < test <= n_test * budget.episode_steps
-    assert json.loads(record.to_json())["params"] == json.loads(json.dumps(run_params(method, env)))
+    assert json.loads(record.to_json())["params"] == json.loads(json.dumps(run_params(method, env, profile="smoke")))
     # Times are parts of the wall time; memory is a Python process's (MiB, not KiB or bytes).
     assert record.metrics["fit_time_s"] + record.metrics["predict_time_s"] <= record.wall_time_s
     assert 50 < record.info["max_rss_mb"] < 24 * 1024
