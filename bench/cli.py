@@ -139,6 +139,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(line, file=sys.stderr)
     for line in estimate.describe(todo, estimate.earlier_records(results), args.workers or default_workers()):
         print(line, file=sys.stderr)
+    if args.dry_run:
+        return 0
     failed = 0
     for record in run_specs(todo, results, args.executor, args.workers, _progress):
         failed += record.status != "ok"
@@ -322,6 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, help="parallel runs (default: the machine's cores)")
     p.add_argument("--executor", default="local", help="local (default) or ray")
     p.add_argument("--results", default=DEFAULT_RESULTS)
+    p.add_argument("--dry-run", action="store_true", help="print the runs and their rough cost, run nothing")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("tune", help="Optuna search of a method's search_space on development seeds (1000+)")

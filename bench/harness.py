@@ -310,6 +310,7 @@ def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
     # when a worker ran several, exact for the first run of a process.
     info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    info["machine"] = provenance.machine()
     return make_record(spec, error, metrics=metrics, wall_time_s=time.perf_counter() - t0, started_at=started,
                        curves=curves, info=info, settings=label)
 

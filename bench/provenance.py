@@ -52,3 +52,32 @@ def package_versions() -> dict[str, str]:
 
 def suite_version() -> str:
     return bench.__version__
+
+
+@functools.cache
+def machine() -> dict[str, str]:
+    """The processor and the kernels it selects: the same code, seed and data can give other floats
+    on another CPU (torch's and OpenBLAS's AVX2 and AVX-512 kernels sum in other orders), so a
+    record that differs from another made elsewhere can say why."""
+    import platform
+
+    from threadpoolctl import threadpool_info
+
+    model = ""
+    try:
+        model = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                      if line.startswith("model name")), "")
+    except OSError:
+        pass
+    out = {"arch": platform.machine(), "cpu": model or platform.processor()}
+    try:
+        import torch
+
+        out["torch_cpu_capability"] = str(torch.backends.cpu.get_cpu_capability())
+    except (ImportError, AttributeError):
+        pass
+    blas = [f"{i.get('internal_api')}:{i.get('architecture')}" for i in threadpool_info()
+            if i.get("user_api") == "blas"]
+    if blas:
+        out["blas"] = ",".join(sorted(set(blas)))
+    return out

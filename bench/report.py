@@ -77,12 +77,21 @@ def _counts(values) -> str:
     return ", ".join(f"{v} ({n})" for v, n in sorted(Counter(values).items()))
 
 
+def _machine(record: RunRecord) -> str:
+    machine = record.info.get("machine")
+    if not machine:
+        return "not recorded"
+    return f"{machine.get('cpu', '?')} {machine.get('torch_cpu_capability', '')}".strip()
+
+
 def provenance(recs: Sequence[RunRecord]) -> list[str]:
     lines = ["## Provenance", ""]
     status = Counter(r.status for r in recs)
     lines.append(f"- records: {len(recs)} ({', '.join(f'{n} {s}' for s, n in sorted(status.items()))})")
     lines.append("- profiles: " + _counts(r.profile for r in recs))
     lines.append("- suite versions: " + _counts(r.version for r in recs))
+    lines.append("- machines (CPU, torch kernels; the same seed can give other floats on another CPU): "
+                 + _counts(_machine(r) for r in recs))
     started = sorted(r.started_at for r in recs if r.started_at)
     if started:
         lines.append(f"- runs started between {started[0]} and {started[-1]}")

@@ -145,6 +145,9 @@ def test_run_says_what_it_will_cost_and_names_the_best_preset_first(tmp_path):
     assert proc.returncode == 0 and "2 run(s) to do:" in proc.stderr, proc.stderr
     line = next(x for x in proc.stderr.splitlines() if "2 x random modes on toy-switching (smoke): " in x)
     assert line.endswith(" a run") and "roughly" in proc.stderr  # random's rate in the committed records
+    dry = bench("run", "--method", "random", "--env", "pointmass", "--profile", "smoke", "--results",
+                str(tmp_path / "dry"), "--dry-run")
+    assert dry.returncode == 0 and "run(s) to do:" in dry.stderr and not (tmp_path / "dry").exists()
     from bench.cli import _best_preset_hints
     from bench.harness import make_specs
 

@@ -40,3 +40,12 @@ def test_changed_code_makes_the_commit_dirty(repo):
 
 def test_outside_a_repository_the_commit_is_unknown(tmp_path):
     assert provenance.describe_commit(tmp_path) == "unknown"
+
+
+def test_a_record_names_the_machine_whose_kernels_made_its_floats():
+    from bench.harness import make_specs, run_one
+
+    record = run_one(make_specs(["random"], ["toy-switching"], [0], "smoke")[0])
+    machine = record.info["machine"]
+    assert machine == provenance.machine() and machine["arch"] and "cpu" in machine
+    assert machine.get("torch_cpu_capability") in (None, "DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "NO AVX")
