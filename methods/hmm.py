@@ -99,6 +99,8 @@ class HMMModes(ModeMethod):
         return self
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
+        if len(episode) == 0:  # hmmlearn and the scaler refuse zero rows
+            return np.zeros(0, dtype=np.int64)
         x = self.scaler_.transform(self._features([episode]))
         if self.decode == "viterbi":
             return self.model_.predict(x).astype(np.int64)

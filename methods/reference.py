@@ -49,6 +49,8 @@ class RandomModes(ModeMethod):
 
     def predict_modes(self, episode: Episode) -> np.ndarray:
         n = len(episode)
+        if n == 0:
+            return np.zeros(0, dtype=np.int64)
         switch = self.rng_.random(n) >= self.stickiness
         draws = self.rng_.integers(0, self.n_modes_, n)
         labels = np.empty(n, dtype=np.int64)
