@@ -28,12 +28,21 @@ ROOT = Path(__file__).resolve().parent.parent
 MODE_METHODS = [m.id for m in METHODS if "modes" in m.capabilities]
 
 
-NON_TERMINATING = ("toy-switching", "salamander")  # their cards: episodes end only at the time limit
+def never_terminates(env_id: str) -> bool:
+    """The env module says so: its task's ``termination_fn`` is ``envs._common.never_terminates``
+    (episodes end only at the time limit), so every episode is the budget's length."""
+    from bench.registry import load_entry_point
+    from envs._common import never_terminates as never
+
+    return getattr(load_entry_point(ENVS.spec(env_id).entry_point), "termination_fn", None) is never
+
+
 REFERENCES = ("oracle", "random")  # every env runs these in the fast tier too
 FAST_PAIRS = tiers.covering(ENVS.ids(), MODE_METHODS, REFERENCES)
 
 
 def test_the_fast_tier_covers_every_env_and_method():
+    assert {e for e in ENVS.ids() if never_terminates(e)} >= {"toy-switching", "salamander"}
     assert {m for _, m in FAST_PAIRS} == set(MODE_METHODS)
     for env in ENVS.ids():
         methods = {m for e, m in FAST_PAIRS if e == env}
@@ -55,7 +64,7 @@ def test_smoke_matrix(env, method):
     n_train = (budget.offline_episodes * len(env_spec.offline_variants) + budget.active_episodes) * agents
     n_test = budget.test_episodes * agents
     train, test = record.info["train_transitions"], record.info["test_transitions"]
-    if env in NON_TERMINATING:
+    if never_terminates(env):
         assert (train, test) == (n_train * budget.episode_steps, n_test * budget.episode_steps)
     assert 0 < train <= n_train * budget.episode_steps and 0 < test <= n_test * budget.episode_steps
     assert json.loads(record.to_json())["params"] == json.loads(json.dumps(run_params(method, env, profile="smoke")))
