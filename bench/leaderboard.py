@@ -85,13 +85,18 @@ def _summarise(frame: pd.DataFrame, keys: list[str], board: Board) -> pd.DataFra
     return out.reset_index()
 
 
+def _configuration_key(record: records.RunRecord, params: dict) -> str:
+    """The cache key of a run's row labels: what they are computed from."""
+    return json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
+
+
 def row_settings(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
     """A run's label on the boards and figures: what differs from the configuration ``bench run``
     gives now (a tuned YAML moves the defaults); the label stored at run time where that cannot
     be resolved. ``cache``: labels by configuration, for one pass over many records (the YAMLs
     are read once per configuration, and a later pass sees a YAML edited since)."""
     params = hparams.canonical(record.method, record.params)
-    key = json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
+    key = _configuration_key(record, params)
     if cache is not None and key in cache:
         return cache[key]
     now = hparams.settings(record.method, record.env, params, record.task, record.profile)
@@ -108,7 +113,7 @@ def row_preset(record: records.RunRecord, cache: dict[str, str] | None = None) -
     if record.preset:
         return record.preset
     params = hparams.canonical(record.method, record.params)
-    key = json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
+    key = _configuration_key(record, params)
     if cache is not None and key in cache:
         return cache[key]
     name = ""

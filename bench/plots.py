@@ -262,9 +262,11 @@ def fsm_diagrams(records: Sequence[RunRecord], out_dir: str | Path) -> list[Path
     return paths
 
 
-def named_configuration(record: RunRecord) -> bool:
-    """A method's default or one of its presets, not an ad-hoc ``--set`` configuration."""
-    return bool(row_preset(record)) or row_settings(record) == "default"
+def named_configuration(record: RunRecord, labels: dict[str, str] | None = None,
+                        named: dict[str, str] | None = None) -> bool:
+    """A method's default or one of its presets, not an ad-hoc ``--set`` configuration;
+    ``labels``, ``named``: the caches of ``row_settings`` and ``row_preset`` for a pass over many."""
+    return bool(row_preset(record, named)) or row_settings(record, labels) == "default"
 
 
 def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[str], np.ndarray]:
@@ -273,7 +275,9 @@ def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[st
     Only named configurations (``named_configuration``): the boards hold every other one, and
     thirty rows made the matrix unreadable."""
     metric = HEADLINE[task]
-    runs = [r for r in latest_ok(records, task) if metric in r.metrics and named_configuration(r)]
+    labels: dict[str, str] = {}
+    named: dict[str, str] = {}
+    runs = [r for r in latest_ok(records, task) if metric in r.metrics and named_configuration(r, labels, named)]
     with_profile = len({r.profile for r in runs}) > 1  # the same labels in every env
     per_env = [{label: np.array([r.metrics[metric] for r in rs])
                 for label, rs in groups(env_runs, with_profile).items()} for env_runs in _by_env(runs).values()]
