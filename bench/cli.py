@@ -96,6 +96,8 @@ def check_execution(args: argparse.Namespace) -> None:
     check_executor(args.executor)
     if args.workers is not None and args.workers < 1:
         raise UsageError("--workers must be at least 1")
+    if getattr(args, "block_size", None) is not None and args.block_size < 1:
+        raise UsageError("--block-size must be at least 1")
 
 
 def results_dir(path: str, option: str = "--results") -> Path:
@@ -142,7 +144,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     failed = 0
-    for record in run_specs(todo, results, args.executor, args.workers, _progress):
+    for record in run_specs(todo, results, args.executor, args.workers, _progress, args.block_size):
         failed += record.status != "ok"
         key = HEADLINE[record.task]
         score = record.metrics.get(key)
@@ -322,6 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", action="append", choices=list(CAPABILITIES),
                    help="run only this task (repeatable; default: every task each method has)")
     p.add_argument("--workers", type=int, help="parallel runs (default: the machine's cores)")
+    p.add_argument("--block-size", type=int, metavar="K",
+                   help="control seeds that train together in one process (methods with sac_trainer=stacked; "
+                        "default: the seeds spread over the workers, at most 10 a block); no effect on results")
     p.add_argument("--executor", default="local", help="local (default) or ray")
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.add_argument("--dry-run", action="store_true", help="print the runs and their rough cost, run nothing")

@@ -108,62 +108,98 @@ def open_loop_errors(model, episodes: Sequence[Episode], horizons: Sequence[int]
     return out
 
 
-def evaluate_control(spec: RunSpec) -> tuple[dict[str, float], dict[str, Any], dict[str, list]]:
-    """Let the method learn for ``rl_steps`` real steps, evaluating on schedule (module doc)."""
-    p = spec.protocol
-    budget, every = int(p["rl_steps"]), int(p["eval_every"])
-    if budget <= 0 or every <= 0:
-        raise ValueError(f"{spec.env} has no control budget under the {spec.profile} profile")
-    dataset, test = protocol.build(spec.env, p)
-    active, steps = p["active_variant"], p["episode_steps"]
-    tally: dict[str, Any] = {"steps": 0, "budget": budget, "episode_steps": [], "episode_returns": []}
+class _SeedRun:
+    """One seed of a control block: its data, step tally, evaluation env and curves."""
 
-    def env_factory(seed: int) -> gym.Env:
-        return StepCounter(make_env(spec.env, active, steps), tally, seed)
+    def __init__(self, spec: RunSpec):
+        p = spec.protocol
+        self.spec = spec
+        self.budget, self.every = int(p["rl_steps"]), int(p["eval_every"])
+        if self.budget <= 0 or self.every <= 0:
+            raise ValueError(f"{spec.env} has no control budget under the {spec.profile} profile")
+        self.dataset, self.test = protocol.build(spec.env, p)
+        self.tally: dict[str, Any] = {"steps": 0, "budget": self.budget, "episode_steps": [], "episode_returns": []}
+        self.eval_env = make_env(spec.env, p["active_variant"], p["episode_steps"])
+        self.eval_seeds = [p["eval_seed"] + i for i in range(p["eval_episodes"])]
+        self.method = method_class(spec.method)(**spec.params, seed=spec.seed)
+        self.curves: dict[str, list] = {"steps": [], "eval_return_mean": [], "eval_return_std": []}
 
-    eval_env = make_env(spec.env, active, steps)
-    eval_seeds = [p["eval_seed"] + i for i in range(p["eval_episodes"])]
-    method = method_class(spec.method)(**spec.params, seed=spec.seed)
-    curves: dict[str, list] = {"steps": [], "eval_return_mean": [], "eval_return_std": []}
+    def env_factory(self, seed: int) -> gym.Env:
+        p = self.spec.protocol
+        return StepCounter(make_env(self.spec.env, p["active_variant"], p["episode_steps"]), self.tally, seed)
 
-    def evaluate() -> None:
-        if curves["steps"] and curves["steps"][-1] == tally["steps"]:
+    def evaluate(self) -> None:
+        curves = self.curves
+        if curves["steps"] and curves["steps"][-1] == self.tally["steps"]:
             return
-        returns = evaluate_policy(method.act, eval_env, eval_seeds)
-        curves["steps"].append(tally["steps"])
+        returns = evaluate_policy(self.method.act, self.eval_env, self.eval_seeds)
+        curves["steps"].append(self.tally["steps"])
         curves["eval_return_mean"].append(float(returns.mean()))
         curves["eval_return_std"].append(float(returns.std()))
-        model = method.world_model()
+        model = self.method.world_model()
         if model is not None:
-            for h, err in open_loop_errors(model, test).items():
+            for h, err in open_loop_errors(model, self.test).items():
                 curves.setdefault(f"model_error_h{h}", []).append(err)
 
-    def callback(n_steps: int) -> None:
-        if tally["steps"] % every == 0 or tally["steps"] == budget:
-            evaluate()
+    def callback(self, n_steps: int) -> None:
+        if self.tally["steps"] % self.every == 0 or self.tally["steps"] == self.budget:
+            self.evaluate()
 
+    def result(self, learn_time: float) -> tuple[dict[str, float], dict[str, Any], dict[str, list]]:
+        budget, curves, tally = self.budget, self.curves, self.tally
+        if tally["steps"] != budget:
+            raise RuntimeError(f"the method took {tally['steps']} real env steps; its budget is {budget}")
+        if not curves["steps"] or curves["steps"][-1] != budget:
+            raise RuntimeError("the method did not call back after its last real step")
+        curves["train_episode_steps"] = list(tally["episode_steps"])
+        curves["train_episode_returns"] = list(tally["episode_returns"])
+        xs = np.asarray(curves["steps"], dtype=np.float64)
+        widths = np.diff(np.concatenate([[0.0], xs]))
+        metrics = {
+            "final_eval_return": curves["eval_return_mean"][-1],
+            "auc_eval_return": float(np.dot(widths, curves["eval_return_mean"]) / budget),
+            "learn_time_s": learn_time,
+        }
+        for h in HORIZONS:
+            if f"model_error_h{h}" in curves:
+                metrics[f"model_error_h{h}"] = curves[f"model_error_h{h}"][-1]
+        info = {"real_steps": tally["steps"], "train_episodes": len(tally["episode_steps"]),
+                "eval_seeds": self.eval_seeds, **self.method.run_info()}
+        return metrics, info, curves
+
+
+Result = tuple[dict[str, float], dict[str, Any], dict[str, list]]
+
+
+def evaluate_control_block(specs: list[RunSpec]) -> list[Result | BaseException]:
+    """Seeds of one configuration learning together (``ControlMethod.learn_block``; a method that
+    does not stack trains them one after another); each seed is evaluated on its own schedule
+    (module doc). Per spec its result, or the exception that ended that seed alone."""
+    runs = [_SeedRun(spec) for spec in specs]
+    cls = type(runs[0].method)
     t0 = time.perf_counter()
     try:
-        method.learn(env_factory, budget, dataset, callback)
+        errors = cls.learn_block([r.method for r in runs], [r.env_factory for r in runs], runs[0].budget,
+                                 [r.dataset for r in runs], [r.callback for r in runs])
     finally:
-        eval_env.close()
-    learn_time = time.perf_counter() - t0
-    if tally["steps"] != budget:
-        raise RuntimeError(f"the method took {tally['steps']} real env steps; its budget is {budget}")
-    if not curves["steps"] or curves["steps"][-1] != budget:
-        raise RuntimeError("the method did not call back after its last real step")
-    curves["train_episode_steps"] = list(tally["episode_steps"])
-    curves["train_episode_returns"] = list(tally["episode_returns"])
-    xs = np.asarray(curves["steps"], dtype=np.float64)
-    widths = np.diff(np.concatenate([[0.0], xs]))
-    metrics = {
-        "final_eval_return": curves["eval_return_mean"][-1],
-        "auc_eval_return": float(np.dot(widths, curves["eval_return_mean"]) / budget),
-        "learn_time_s": learn_time,
-    }
-    for h in HORIZONS:
-        if f"model_error_h{h}" in curves:
-            metrics[f"model_error_h{h}"] = curves[f"model_error_h{h}"][-1]
-    info = {"real_steps": tally["steps"], "train_episodes": len(tally["episode_steps"]),
-            "eval_seeds": eval_seeds, **method.run_info()}
-    return metrics, info, curves
+        for r in runs:
+            r.eval_env.close()
+    learn_time = (time.perf_counter() - t0) / len(runs)  # each seed's share of the block's time
+    out: list[Result | BaseException] = []
+    for run, error in zip(runs, errors, strict=True):
+        if error is None:
+            try:
+                out.append(run.result(learn_time))
+            except Exception as exc:  # noqa: BLE001 - this seed's failure
+                out.append(exc)
+        else:
+            out.append(error)
+    return out
+
+
+def evaluate_control(spec: RunSpec) -> Result:
+    """Let the method learn for ``rl_steps`` real steps, evaluating on schedule (module doc)."""
+    result = evaluate_control_block([spec])[0]
+    if isinstance(result, BaseException):
+        raise result
+    return result

@@ -9,7 +9,9 @@ from __future__ import annotations
 import contextlib
 import datetime as dt
 import importlib.util
+import json
 import logging
+import math
 import random
 import re
 import resource
@@ -24,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from bench import protocol, provenance, records, suite
-from bench.control import evaluate_control
+from bench.control import evaluate_control, evaluate_control_block
 from bench.hparams import (
     canonical,
     method_class,
@@ -140,7 +142,7 @@ def pending(specs: list[RunSpec], results_dir: str | Path) -> tuple[list[RunSpec
 
 
 def run_specs(todo: list[RunSpec], results_dir: str | Path, executor: str = "local", workers: int | None = None,
-              progress: Callable | None = None) -> Iterator[RunRecord]:
+              progress: Callable | None = None, block_size: int | None = None) -> Iterator[RunRecord]:
     """The one run path (``bench run``, ``bench tune``): collect the datasets ``todo`` needs in
     this process, execute the specs, and append each record to the results folder as it ends,
     then yield it. A dataset this process repaired (``bench.data.repairs``) is named in the
@@ -148,7 +150,7 @@ def run_specs(todo: list[RunSpec], results_dir: str | Path, executor: str = "loc
     from bench.executors import execute
 
     prepare_data(todo, progress)
-    runs = execute(todo, executor, workers)
+    runs = execute(todo, executor, workers, block_size)
     for record in progress(runs, total=len(todo), desc="runs", unit="run") if progress else runs:
         repaired = data_repairs(record.env, record.protocol)
         if repaired and "data_repairs" not in record.info:
@@ -278,41 +280,96 @@ EVALUATORS: dict[str, Callable[[RunSpec], tuple[dict[str, float], dict[str, Any]
     "modes": evaluate_modes,
     "control": evaluate_control,
 }
+# task -> evaluator of a block of seeds (``blocks``) -> per spec its result or its exception
+BLOCK_EVALUATORS: dict[str, Callable[[list[RunSpec]], list[Any]]] = {"control": evaluate_control_block}
 
 
 def run_one(spec: RunSpec | dict[str, Any]) -> RunRecord:
     """Run one spec to a RunRecord; any failure becomes a ``failed`` record, never an exception."""
-    if isinstance(spec, dict):
-        spec = RunSpec.from_dict(spec)
+    return run_block([spec])[0]
+
+
+def run_block(specs: list[RunSpec | dict[str, Any]]) -> list[RunRecord]:
+    """Run specs that differ only in their seed together (``blocks``): one record per spec, each
+    ``failed`` alone when its seed failed. A single spec runs its task's evaluator."""
+    specs = [RunSpec.from_dict(s) if isinstance(s, dict) else s for s in specs]
+    first = specs[0]
     started = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
     t0 = time.perf_counter()
-    metrics: dict[str, float] = {}
-    info: dict[str, Any] = {}
-    curves: dict[str, list] = {}
-    error = None
+    results: list[Any] = []
     label = "?"
     with captured_warnings() as caught:
         try:
-            label = settings(spec.method, spec.env, spec.params, spec.task, spec.profile)
+            label = settings(first.method, first.env, first.params, first.task, first.profile)
             _caches_beside_the_data()
-            _seed_everything(spec.seed)
-            limit = spec.protocol.get("fit_time_limit_s")
-            what = f"{spec.method} {spec.task} on {spec.env} ({spec.profile} profile)"
-            with single_threaded(), time_limit(limit, what):
-                metrics, info, curves = EVALUATORS[spec.task](spec)
+            _seed_everything(first.seed)
+            what = f"{first.method} {first.task} on {first.env} ({first.profile} profile)"
+            with single_threaded(), time_limit(run_time_limit(specs), what):
+                if len(specs) == 1:
+                    results = [EVALUATORS[first.task](first)]
+                else:
+                    results = BLOCK_EVALUATORS[first.task](specs)
         except Exception as exc:  # recorded, and the matrix goes on
-            error = f"{type(exc).__name__}: {exc}"
-    if caught:
-        info["warnings"] = caught
-    repaired = data_repairs(spec.env, spec.protocol)
-    if repaired:
-        info["data_repairs"] = repaired
-    # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
-    # when a worker ran several, exact for the first run of a process.
-    info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    info["machine"] = provenance.machine()
-    return make_record(spec, error, metrics=metrics, wall_time_s=time.perf_counter() - t0, started_at=started,
-                       curves=curves, info=info, settings=label)
+            results = [exc] * len(specs)
+    wall = time.perf_counter() - t0
+    out = []
+    for spec, result in zip(specs, results, strict=True):
+        info: dict[str, Any] = {}
+        metrics: dict[str, float] = {}
+        curves: dict[str, list] = {}
+        error = f"{type(result).__name__}: {result}" if isinstance(result, BaseException) else None
+        if error is None:
+            metrics, info, curves = result
+        if caught:
+            info["warnings"] = caught
+        repaired = data_repairs(spec.env, spec.protocol)
+        if repaired:
+            info["data_repairs"] = repaired
+        # Peak resident memory of this process so far (Linux reports KiB): an upper bound for this run
+        # when a worker ran several, exact for the first run of a process.
+        info["max_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        info["machine"] = provenance.machine()
+        if len(specs) > 1:
+            info["block_wall_time_s"] = wall
+        # A block's seeds share its wall time: each record carries its share, so sums stay right.
+        out.append(make_record(spec, error, metrics=metrics, wall_time_s=wall / len(specs), started_at=started,
+                               curves=curves, info=info, settings=label))
+    return out
+
+
+def run_time_limit(specs: list[RunSpec]) -> float | None:
+    """Seconds a job may take: the profile's limit for one run at one SAC update per real step,
+    times the job's seeds and its ``gradient_steps``, so a limit grows with the work a
+    configuration asks for instead of failing the runs with a higher update ratio by construction."""
+    limit = specs[0].protocol.get("fit_time_limit_s")
+    if not limit:
+        return None
+    updates = max(1, int(specs[0].params.get("gradient_steps", 1))) if specs[0].task == "control" else 1
+    return float(limit) * len(specs) * updates
+
+
+MAX_BLOCK = 10  # seeds per stacked block at most
+
+
+def blocks(specs: list[RunSpec], workers: int = 1, size: int | None = None) -> list[list[RunSpec]]:
+    """The specs as units of work: specs that differ only in their seed, of a method whose
+    configuration stacks (``ControlMethod.stacks``), share blocks of ``size`` seeds (None: enough
+    blocks to keep ``workers`` busy, at most ``MAX_BLOCK`` seeds each); every other spec alone.
+    A seed's record does not depend on its block (``methods.sac_block``), so the block is not
+    part of the run id."""
+    groups: dict[tuple, list[RunSpec]] = {}
+    alone: list[list[RunSpec]] = []
+    for spec in specs:
+        if spec.task == "control" and method_class(spec.method)(**spec.params).stacks():
+            key = (spec.method, spec.env, spec.profile, spec.task, spec.preset, json.dumps(spec.params, sort_keys=True))
+            groups.setdefault(key, []).append(spec)
+        else:
+            alone.append([spec])
+    out = []
+    for group in groups.values():
+        n = size or min(MAX_BLOCK, max(1, math.ceil(len(group) / max(1, workers))))
+        out += [group[i:i + n] for i in range(0, len(group), n)]
+    return out + alone
 
 
 def make_record(spec: RunSpec, error: str | None, started_at: str | None = None, **fields: Any) -> RunRecord:

@@ -57,8 +57,9 @@ register(
         profiles={
             "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=300,
                             rl_steps=300, eval_every=100, eval_episodes=2),
+            # quick control: 20,000 real steps, where the paper already shows SAC's gap (issue 28), 10 seeds
             "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900,
-                            rl_steps=12000, eval_every=1000, eval_episodes=5),
+                            rl_steps=20000, eval_every=1000, eval_episodes=10, rl_seeds=10),
             "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=200, n_seeds=10, fit_time_limit_s=3600,
                             rl_steps=75000, eval_every=5000, eval_episodes=10, rl_seeds=64),
         },

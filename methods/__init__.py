@@ -39,11 +39,13 @@ register(MethodSpec("swmpo", "methods.swmpo:SWMPO", capabilities=("modes", "cont
                     added_params={"error_dims": None, "refine_assign": "error", "switch_rate": None,
                                   "synthesis_data": "active", "eq1_window": 1,
                                   "restart_select": "error", "partition_input": "eq1", "residual_window": 181,
-                                  "repartition_rounds": 0, "history": 1},
+                                  "repartition_rounds": 0, "history": 1, "sac_trainer": "sb3"},
                     description="SWMPO: soft modes, primitives, pruned FSM; control: MBPO in the FSM"))
 register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
-                    description="Stable-Baselines3 SAC on the real env (model-free)"))
+                    added_params={"sac_trainer": "sb3"},
+                    description="SAC on the real env (model-free); stacked seeds, or Stable-Baselines3 by sac_trainer"))
 register(MethodSpec("mbrl", "methods.mbrl:MBRL", capabilities=("control",),
+                    added_params={"sac_trainer": "sb3"},
                     description="MBPO with a monolithic MLP-ensemble world model trained online"))
 register(MethodSpec("slds", "methods.ssm_models:SLDSModes", **SSM,
                     description="ssm SLDS (latent dim = obs dim, actions as inputs), Laplace-EM, best-ELBO restarts"))

@@ -81,6 +81,25 @@ class ControlMethod(BaseEstimator):
               callback: Callable[[int], None]) -> ControlMethod:
         raise NotImplementedError
 
+    @classmethod
+    def learn_block(cls, methods: list[ControlMethod], env_factories: list[Callable[[int], gym.Env]], budget: int,
+                    datasets: list[ModeDataset], callbacks: list[Callable[[int], None]]) -> list[BaseException | None]:
+        """Train several seeds of one configuration (the harness's stacked blocks); per method None
+        or the exception that ended it, the others going on. Here: one after another."""
+        errors: list[BaseException | None] = []
+        for method, factory, dataset, callback in zip(methods, env_factories, datasets, callbacks, strict=True):
+            try:
+                method.learn(factory, budget, dataset, callback)
+                errors.append(None)
+            except Exception as exc:  # noqa: BLE001 - this seed's failure, recorded by the harness
+                errors.append(exc)
+        return errors
+
+    def stacks(self) -> bool:
+        """Whether ``learn_block`` trains seeds of this configuration together (then the harness
+        runs them in blocks)."""
+        return False
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 

@@ -43,7 +43,7 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from bench.episode import Episode, ModeDataset
 from bench.threads import single_threaded
 from methods.base import WorldModel
-from methods.sac import SAC_DEFAULTS, SACAgent, StepCallback, make_sac, sac_kwargs
+from methods.sac import SAC_DEFAULTS, SACAgent, make_sac, sac_kwargs
 
 Array = np.ndarray
 
@@ -178,19 +178,26 @@ class MixedReplayBuffer(ReplayBuffer):
 
 def episodes_from_buffer(rb: ReplayBuffer, unscale: Callable[[Array], Array]) -> list[Episode]:
     """The real transitions in an SB3 replay buffer (one env, not wrapped round) as unlabelled
-    Episodes, split where ``dones`` is set; the last one may be partial."""
+    Episodes (``episodes_from_transitions``)."""
     n = rb.buffer_size if rb.full else rb.pos
-    obs, nxt = rb.observations[:n, 0], rb.next_observations[:n, 0]
-    act = unscale(rb.actions[:n, 0]).astype(np.float32)
-    rew, done, timeout = rb.rewards[:n, 0], rb.dones[:n, 0] > 0, rb.timeouts[:n, 0] > 0
-    ends = np.flatnonzero(done) + 1
-    bounds = zip(np.concatenate([[0], ends]), np.concatenate([ends, [n]]), strict=True)
+    done, timeout = rb.dones[:n, 0] > 0, rb.timeouts[:n, 0] > 0
+    return episodes_from_transitions(rb.observations[:n, 0], unscale(rb.actions[:n, 0]), rb.next_observations[:n, 0],
+                                     rb.rewards[:n, 0], done & ~timeout, timeout)
+
+
+def episodes_from_transitions(obs: Array, act: Array, nxt: Array, rew: Array, terminated: Array,
+                              truncated: Array) -> list[Episode]:
+    """Consecutive real transitions (N, .) as unlabelled Episodes, split after each terminated or
+    truncated step; the last one may be partial."""
+    ends = np.flatnonzero(terminated | truncated) + 1
+    bounds = zip(np.concatenate([[0], ends]), np.concatenate([ends, [len(obs)]]), strict=True)
+    act = np.asarray(act, dtype=np.float32)
     episodes = []
     for s, e in bounds:
         if e > s:
             episodes.append(Episode(
                 observations=np.concatenate([obs[s:e], nxt[e - 1 : e]]), actions=act[s:e], rewards=rew[s:e],
-                terminations=done[s:e] & ~timeout[s:e], truncations=timeout[s:e], modes=None))
+                terminations=terminated[s:e], truncations=truncated[s:e], modes=None))
     return episodes
 
 
@@ -227,6 +234,7 @@ class ModelBasedSAC(SACAgent):
         sac_learning_starts: int = SAC_DEFAULTS["sac_learning_starts"],
         sac_ent_coef: str = SAC_DEFAULTS["sac_ent_coef"],
         gradient_steps: int = SAC_DEFAULTS["gradient_steps"],
+        sac_trainer: str = SAC_DEFAULTS["sac_trainer"],
         seed: int = 0,
     ):
         self.model_update_every = model_update_every
@@ -235,7 +243,7 @@ class ModelBasedSAC(SACAgent):
         self.model_buffer_size = model_buffer_size
         self.real_ratio = real_ratio
         SACAgent.__init__(self, sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width,
-                          sac_learning_starts, sac_ent_coef, gradient_steps, seed)
+                          sac_learning_starts, sac_ent_coef, gradient_steps, sac_trainer, seed)
 
     # --- hooks --------------------------------------------------------------------------------
     def _init_world_model(self, dataset: ModeDataset | None, env: gym.Env) -> WorldModel:
@@ -249,6 +257,8 @@ class ModelBasedSAC(SACAgent):
     # --- the loop -----------------------------------------------------------------------------
     def learn(self, env_factory: Callable[[int], gym.Env], budget: int, dataset: ModeDataset | None,
               callback: Callable[[int], None]) -> ModelBasedSAC:
+        if self.stacks():  # methods.sac_block runs this loop for stacked seeds
+            return SACAgent.learn(self, env_factory, budget, dataset, callback)
         start = time.perf_counter()
         self.model_time_s_, self.rollout_time_s_ = 0.0, 0.0
         self.n_model_updates_, self.model_transitions_ = 0, 0
@@ -269,8 +279,7 @@ class ModelBasedSAC(SACAgent):
                 if n >= first and (n - first) % self.model_update_every == 0:
                     self._model_phase(n, reward_fn, termination_fn, rng)
 
-            self.sac_.learn(total_timesteps=budget, callback=StepCallback(callback, after_step))
-        self.env_steps_ = int(self.sac_.num_timesteps)
+            self._learn_sb3(budget, callback, after_step)
         self.learn_time_s_ = time.perf_counter() - start
         return self
 
@@ -307,13 +316,16 @@ class ModelBasedSAC(SACAgent):
 
     def run_info(self) -> dict[str, Any]:
         return {
+            "data_access": ["real steps", *self.data_access()],
             "learn_time_s": self.learn_time_s_,
             "model_train_time_s": self.model_time_s_,
             "rollout_time_s": self.rollout_time_s_,
             "env_steps": self.env_steps_,
-            "learning_starts": int(self.sac_.learning_starts),
+            "learning_starts": self.learning_starts_,
             "gradient_steps": int(self.gradient_steps),
-            "sac_updates": int(self.sac_._n_updates),
+            "sac_updates": self.sac_updates_,
+            "sac_trainer": self.sac_trainer,
+            **({"block_seeds": self.block_seeds_} if hasattr(self, "block_seeds_") else {}),
             "model_updates": self.n_model_updates_,
             "model_transitions": self.model_transitions_,
         }

@@ -39,7 +39,9 @@ SAC_DEFAULTS: dict[str, Any] = {
     "sac_learning_starts": 1000,  # clipped to budget // 3
     "sac_ent_coef": "auto",
     "gradient_steps": 1,  # SAC updates per real env step (the update-to-data ratio)
+    "sac_trainer": "sb3",  # "sb3": Stable-Baselines3's SAC; "stacked": methods.sac_block (seeds train together)
 }
+TRAINERS = ("stacked", "sb3")
 
 
 def make_sac(env: gym.Env, **kwargs: Any) -> SAC:
@@ -109,6 +111,7 @@ class SACAgent(ControlMethod):
         "sac_net_width": "[1, inf)",
         "sac_learning_starts": "[0, inf)",
         "gradient_steps": "[1, inf)",
+        "sac_trainer": set(TRAINERS),
     }
 
     def __init__(
@@ -121,6 +124,7 @@ class SACAgent(ControlMethod):
         sac_learning_starts: int = SAC_DEFAULTS["sac_learning_starts"],
         sac_ent_coef: str = SAC_DEFAULTS["sac_ent_coef"],
         gradient_steps: int = SAC_DEFAULTS["gradient_steps"],
+        sac_trainer: str = SAC_DEFAULTS["sac_trainer"],
         seed: int = 0,
     ):
         self.sac_learning_rate = sac_learning_rate
@@ -131,27 +135,66 @@ class SACAgent(ControlMethod):
         self.sac_learning_starts = sac_learning_starts
         self.sac_ent_coef = sac_ent_coef
         self.gradient_steps = gradient_steps
+        self.sac_trainer = sac_trainer
         self.seed = seed
+
+    def stacks(self) -> bool:
+        """Whether seeds of this configuration can train together (``learn_block``)."""
+        return self.sac_trainer == "stacked"
 
     def learn(self, env_factory: Callable[[int], gym.Env], budget: int, dataset: ModeDataset | None,
               callback: Callable[[int], None]) -> SACAgent:
+        if self.stacks():
+            error = type(self).learn_block([self], [env_factory], budget, [dataset], [callback])[0]
+            if error is not None:
+                raise error
+            return self
         start = time.perf_counter()
         with single_threaded():
-            env = env_factory(self.seed)
-            self.sac_ = make_sac(env, **sac_kwargs(self, budget))
-            self.sac_.learn(total_timesteps=budget, callback=StepCallback(callback))
-        self.env_steps_ = int(self.sac_.num_timesteps)
+            self.sac_ = make_sac(env_factory(self.seed), **sac_kwargs(self, budget))
+            self._learn_sb3(budget, callback)
         self.learn_time_s_ = time.perf_counter() - start
         return self
 
+    def _learn_sb3(self, budget: int, callback: Callable[[int], None], after_step: Callable | None = None) -> None:
+        self.sac_.learn(total_timesteps=budget, callback=StepCallback(callback, after_step))
+        self.env_steps_ = int(self.sac_.num_timesteps)
+        self.learning_starts_ = int(self.sac_.learning_starts)
+        self.sac_updates_ = int(self.sac_._n_updates)
+
+    @classmethod
+    def learn_block(cls, agents: list[SACAgent], env_factories: list[Callable[[int], gym.Env]], budget: int,
+                    datasets: list[ModeDataset | None],
+                    callbacks: list[Callable[[int], None]]) -> list[BaseException | None]:
+        """Train several seeds of one configuration; per agent None or the exception that ended it.
+        Stacked agents train together (``methods.sac_block``), others one after another."""
+        if not all(a.stacks() for a in agents):
+            return super().learn_block(agents, env_factories, budget, datasets, callbacks)
+        from methods.sac_block import train_block
+
+        with single_threaded():
+            return train_block(agents, env_factories, budget, datasets, callbacks)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
+        if hasattr(self, "block_"):
+            scaled = self.block_.act(self.block_index_, obs)
+            return self.action_scale_.unscale(scaled)
         return self.sac_.predict(obs, deterministic=True)[0]
+
+    def data_access(self) -> list[str]:
+        """What the method reads besides its own real steps: ``"offline dataset"`` (the modes
+        task's unlabelled offline episodes), ``"active budget"`` (its unlabelled active-variant
+        episodes); recorded in ``run_info`` so a board can say which rows read the same data."""
+        return []
 
     def run_info(self) -> dict[str, Any]:
         return {
+            "data_access": ["real steps", *self.data_access()],
             "learn_time_s": self.learn_time_s_,
             "env_steps": self.env_steps_,
-            "learning_starts": int(self.sac_.learning_starts),
+            "learning_starts": self.learning_starts_,
             "gradient_steps": int(self.gradient_steps),
-            "sac_updates": int(self.sac_._n_updates),
+            "sac_updates": self.sac_updates_,
+            "sac_trainer": self.sac_trainer,
+            **({"block_seeds": self.block_seeds_} if hasattr(self, "block_seeds_") else {}),
         }

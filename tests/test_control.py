@@ -65,16 +65,18 @@ def test_sac_same_seed_gives_the_same_curve():
     assert first.curves["train_episode_returns"] == second.curves["train_episode_returns"]
 
 
-def test_a_method_over_its_budget_fails_the_run(monkeypatch):
+@pytest.mark.parametrize("trainer", ["stacked", "sb3"])
+def test_a_method_over_its_budget_fails_the_run(monkeypatch, trainer):
     from methods.sac import SACAgent
 
-    real_learn = SACAgent.learn
+    real_learn_block = SACAgent.learn_block  # what the harness calls, for one seed or a block
 
-    def greedy(self, env_factory, budget, dataset, callback):
-        return real_learn(self, env_factory, budget + 5, dataset, callback)
+    def greedy(cls, methods, env_factories, budget, datasets, callbacks):
+        return real_learn_block(methods, env_factories, budget + 5, datasets, callbacks)
 
-    monkeypatch.setattr(SACAgent, "learn", greedy)
-    record = run_one(make_specs(["sac"], ["toy-switching"], [0], "smoke", tasks=["control"])[0])
+    monkeypatch.setattr(SACAgent, "learn_block", classmethod(greedy))
+    spec = make_specs(["sac"], ["toy-switching"], [0], "smoke", {"sac_trainer": trainer}, tasks=["control"])[0]
+    record = run_one(spec)
     assert record.status == "failed" and "real env steps" in record.error
 
 
@@ -94,9 +96,16 @@ def test_tasks_and_run_ids():
 
 @pytest.mark.parametrize("env", suite.envs().ids())
 def test_control_methods_share_the_sac_hyperparameters(env):
-    resolved = [run_params(m, env, task="control") for m in CONTROL_METHODS]
+    """Every SAC setting is shared, except the update ratio: the model-based methods share theirs,
+    and sac's ``model-utd`` preset (the fairness row: as many updates, no model) matches it."""
+    resolved = {m: run_params(m, env, task="control") for m in CONTROL_METHODS}
     for key in SAC_DEFAULTS:
-        assert len({str(p[key]) for p in resolved}) == 1, (env, key, [p[key] for p in resolved])
+        if key != "gradient_steps":
+            assert len({str(p[key]) for p in resolved.values()}) == 1, (env, key, resolved)
+    model_based = {p["gradient_steps"] for m, p in resolved.items() if m != "sac"}
+    assert len(model_based) == 1 and resolved["sac"]["gradient_steps"] == 1, (env, resolved)
+    fair = run_params("sac", env, task="control", preset="model-utd")
+    assert {fair["gradient_steps"]} == model_based and model_based != {1}
 
 
 def _toy_fsm(threshold: float) -> FSM:

@@ -53,8 +53,8 @@ def test_a_run_raising_inside_a_worker_is_a_failed_record(local_ray):
 
 def test_a_worker_dying_is_a_failed_record_and_the_matrix_goes_on(local_ray, monkeypatch):
     spec = make_specs(["oracle"], ["toy-switching"], [0], "smoke")[0]
-    # The remote function is pickled from executors.run_one; this one kills its worker process.
-    monkeypatch.setattr(executors, "run_one", lambda spec: os._exit(1))
-    (record,) = list(executors.run_ray([spec], 2))
+    # The remote function is pickled from executors.run_block; this one kills its worker process.
+    monkeypatch.setattr(executors, "run_block", lambda specs: os._exit(1))
+    (record,) = list(executors.run_ray([[spec]], 2))
     assert record.run_id == spec.run_id and record.status == "failed"
     assert "died" in record.error.lower() or "crash" in record.error.lower(), record.error

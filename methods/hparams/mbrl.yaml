@@ -2,3 +2,15 @@
 # envs); only what differs from the code defaults, none so far. The defaults (model_train_steps
 # 200, model_update_every 250, rollout_batch_size 400, gradient_steps 1) keep a 12,000-step
 # PointMass run near 4 minutes on one thread (benchmarks/control_perf.py).
+default:
+  sac_trainer: stacked  # seeds train together (methods/sac_block.py); see sac.yaml
+  # SAC updates per real step: MBPO runs 20-40; 10 here, for cost on one core (provisional: to be
+  # chosen on development seeds 1000+ with the same budget for every method). The same as swmpo's.
+  gradient_steps: 10
+presets:
+  pretrained:
+    # The ensemble trains on the offline dataset first (the data SWMPO's primitives see), so a
+    # board separates "offline data helps" from "the FSM helps".
+    pretrain_offline: true
+smoke:
+  gradient_steps: 2  # more than one update per real step, at a test's cost

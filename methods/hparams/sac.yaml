@@ -1,4 +1,17 @@
 # Per-env hyperparameters of SACAgent (methods/sac.py), keyed by env id (a `default:` entry for
-# all envs); only what differs from the code defaults (SAC_DEFAULTS), none so far.
+# all envs); only what differs from the code defaults (SAC_DEFAULTS).
 # Every control method shares the SAC settings with the same names and defaults, so an override
-# here should be made for mbrl and swmpo too, or the comparison changes two things at once.
+# here should be made for mbrl and swmpo too, or the comparison changes two things at once
+# (tests/test_control.py checks it). The one exception is the update ratio, gradient_steps: sac's
+# default row is SAC's own, 1 update per real step; the model-based methods run 10, and the
+# model-utd preset is sac at their ratio, so a board separates "more updates" from "a model".
+default:
+  # Seeds of a configuration train together in one process (methods/sac_block.py); a seed's record
+  # is the one it gets alone. The code default, sac_trainer=sb3, is Stable-Baselines3's SAC, the
+  # reference, and what every control record made before the stacked trainer used.
+  sac_trainer: stacked
+presets:
+  model-utd:
+    # The fairness control (cf. REDQ, DroQ): SAC at the model-based methods' update ratio
+    # (mbrl.yaml, swmpo.yaml default gradient_steps), on real data only.
+    gradient_steps: 10

@@ -1,4 +1,7 @@
 # Per-env hyperparameters of SWMPO (methods/swmpo/method.py) that differ from its code defaults.
+# predicate_features is what the modes task's FSM reads on real episodes; the control task's world
+# model is synthesised on control_predicate_features ("transition", the only value a rollout has in
+# full: methods/swmpo/fsm.py module doc), so setting predicate_features here leaves control unchanged.
 toy-switching:
   # A switching linear system: linear primitives (no hidden layer), the model class of the env and
   # of hmm/arhmm here. Quick, 5 seeds: 0.9999 mean levenshtein accuracy; with the default MLPs 0.9997
@@ -93,3 +96,10 @@ smoke:
   n_restarts: 1
   refine_rounds: 1
   max_steps: 300
+  gradient_steps: 2  # control: more than one update per real step, at a test's cost
+default:
+  # Control only (the modes task reads none of these).
+  sac_trainer: stacked  # seeds train together (methods/sac_block.py); see sac.yaml
+  # SAC updates per real step: MBPO runs 20-40; 10 here, for cost on one core (provisional: to be
+  # chosen on development seeds 1000+ with the same budget for every method). The same as mbrl's.
+  gradient_steps: 10

@@ -6,24 +6,40 @@ with its predicates. Every ``resynthesis_every`` real steps the predicates (and 
 set) are synthesised again (``SWMPO.synthesise``) from the growing active-env data: the
 protocol's unlabelled active budget plus every real episode of the run so far.
 
+Inside a rollout the predicates read only what a rollout has, (o, a, predicted o'): the world
+model's FSM is synthesised on ``SWMPO.control_predicate_features`` (``"transition"``, the raw
+``[o, a, o']``), whatever ``predicate_features`` the modes task decodes real episodes with, so
+it can take in imagination every transition it takes when tracking real data (``fsm`` module
+doc: an FSM on ``"transition+errors"`` cannot switch on an error predicate in a rollout).
+
 A rollout branched after a real transition (o, a, o') starts in the state the FSM enters from
-that transition: the state whose primitive best explains it, advanced by its predicate tree.
+that transition: the state whose primitive best explains it, advanced by its predicate tree
+(``FSM.track`` starts an episode the same way; afterwards it follows its own state).
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 import torch
 
-from methods.swmpo.fsm import FSM
+from methods.swmpo.fsm import FSM, ROLLOUT_FEATURES
 
 
 class FSMWorldModel:
-    """``methods.base.WorldModel`` over an FSM; the state is a (B,) long tensor of FSM states."""
+    """``methods.base.WorldModel`` over an FSM; the state is a (B,) long tensor of FSM states.
+
+    An FSM whose features are not in ``ROLLOUT_FEATURES`` still steps, with a warning: its
+    predicates on primitive errors never fire in a rollout (``fsm`` module doc).
+    """
 
     def __init__(self, fsm: FSM):
+        if fsm.features not in ROLLOUT_FEATURES:
+            warnings.warn(f"an FSM on {fsm.features!r} predicate features as a world model: a rollout has no real "
+                          f"next observation, so its predicates on primitive errors never fire (synthesise it on "
+                          f"one of {ROLLOUT_FEATURES})", stacklevel=2)
         self.fsm = fsm
 
     @torch.no_grad()

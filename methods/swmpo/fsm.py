@@ -12,10 +12,27 @@ Predicate features (``features`` of the FSM, chosen at synthesis):
         with e_m the standardised squared error of primitive m on the transition just made (0
         for the best primitive; a threshold on one feature then reads "primitive m explains the
         last step within a factor exp(thr) of the best"). Along a real episode these say which
-        primitive explains the last step, as the active labelling does. Inside an imagined
-        rollout (``step``) the current state's primitive made the transition, so its feature is
-        0 and the others' are +inf ("does not explain it"): only the observation thresholds can
-        switch state there, and the step runs one primitive per row, not all of them.
+        primitive explains the last step, as the active labelling does (the modes task's
+        default: ``track`` and the decoders read real transitions).
+
+Inside an imagined rollout (``step``) a transition is (o, a, o') with o' the current state's own
+prediction: there is no real next observation to score the other primitives on. A rollout has
+all of the ``"transition"`` features (``ROLLOUT_FEATURES``), so an FSM synthesised on them can take
+in imagination every transition it takes on real data. ``"transition+errors"`` it has not:
+``step`` reads the current state's log ratio as 0 and every other's as +inf (the primitive that
+made the prediction explains it exactly, no other is scored), so a predicate that needs another
+primitive to fit better never fires and only the observation thresholds can switch state. On
+PointMass (quick profile's data, seeds 0-4, ``tests/test_swmpo_imagination.py``) 1,000 imagined
+30-step rollouts of such an FSM took none of the 4-5 state changes tracking takes on the active
+episodes in four seeds and 2 of 6 in the fifth; synthesised on ``"transition"``, every one of them.
+SWMPO's control task therefore synthesises its world model on ``control_predicate_features``
+(``"transition"``) whatever the modes task's ``predicate_features``; ``step`` on a
+``"transition+errors"`` FSM stays for timing it (``benchmarks/swmpo_perf.py``), and
+``control.FSMWorldModel`` warns when given one. What remains: a ``"transition"`` predicate that
+recognises the next mode by dynamics in o' (a speed the current mode cannot reach) fires on real
+data a step after the crossing but not in a rollout, whose o' the current state's primitive
+predicts (PointMass seed 2: of 112 land-to-water drives that tracking switches at the boundary,
+76 switch in imagination; seeds 0, 1, 4: 50 of 51, 46 of 47, 27 of 30).
 
 Trees are evaluated without Python loops over nodes: every internal node of every state's tree
 is tested at once, ``s = 1 / 0`` for ``x[f] <= thr`` true / false, and with ``A`` the +1 (left)
@@ -41,6 +58,9 @@ from methods.swmpo.features import Standardiser
 from methods.swmpo.primitives import StackedMLP
 from methods.swmpo.render import to_dot
 from methods.swmpo.trees import FEATURE_SETS, feature_names, float32_at_most, leaf_paths, path_rule, rule_text
+
+# The predicate feature sets an imagined transition (o, a, predicted o') has in full (module doc).
+ROLLOUT_FEATURES = ("transition",)
 
 
 class PrimitiveModel:
@@ -163,8 +183,9 @@ class FSM:
         self._leaf_left_turns = n_left
         self._leaf_target = target
         self._state_column = state_column
-        # Error features of an imagined transition (module doc): 0 for the state whose
-        # primitive made it, +inf (no threshold is reached) for every other primitive.
+        # Error features of an imagined transition (module doc; no rollout of the control task
+        # reads them): 0 for the state whose primitive made it, +inf (no threshold is reached)
+        # for every other primitive, so no predicate on them fires.
         imagined = torch.full((max(self.states) + 1, self.primitives.n_modes), float("inf"))
         for s in self.states:
             imagined[s, s] = 0.0
@@ -195,7 +216,11 @@ class FSM:
     @torch.no_grad()
     def step(self, state: torch.Tensor, obs: torch.Tensor,
              action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """One batched model step.
+        """One batched model step: the current state's primitive predicts, its tree reads
+        (o, a, predicted o').
+
+        With ``"transition+errors"`` features a predicate on the error features never fires here
+        (module doc): roll out an FSM synthesised on ``ROLLOUT_FEATURES`` instead.
 
         Args:
             state: (B,) long current FSM states.

@@ -66,7 +66,7 @@ from methods.sac import SAC_DEFAULTS
 from methods.swmpo.control import FSMWorldModel
 from methods.swmpo.decoding import DECODERS, chain_nll, decode_segment, decode_viterbi, state_variances, switch_rate
 from methods.swmpo.features import Standardiser
-from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
+from methods.swmpo.fsm import FSM, ROLLOUT_FEATURES, PrimitiveModel, predicate_features
 from methods.swmpo.history import embed_dataset, embed_episode, embedded_error_dims, embedded_input_dims
 from methods.swmpo.mode_inference import (
     ModeInferenceResult,
@@ -126,7 +126,7 @@ class Synthesis:
 REFINE_ASSIGN = ("error", "likelihood", "viterbi")
 RESTART_SELECT = ("error", "likelihood")
 PARTITION_INPUTS = ("eq1", "residual")
-CONTROL_PARAMS = ("resynthesis_every", *LOOP_DEFAULTS, *SAC_DEFAULTS)
+CONTROL_PARAMS = ("resynthesis_every", "control_predicate_features", *LOOP_DEFAULTS, *SAC_DEFAULTS)
 
 
 class SWMPO(ModeMethod, ModelBasedSAC):
@@ -186,7 +186,9 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         eps: pruning tolerance; None: ``pruning.default_eps`` of the primitives' offline errors.
         eps_quantile: the quantile ``pruning.default_eps`` uses.
         prune_max_len: only segments this short are pruned; None: any length.
-        predicate_features: ``"transition"`` or ``"transition+errors"`` (``fsm`` module doc).
+        predicate_features: ``"transition"`` or ``"transition+errors"`` (``fsm`` module doc): what the
+            modes task's FSM reads on real transitions (``decode="track"``, and the FSM a modes run's
+            ``run_info`` shows); the control task's world model reads ``control_predicate_features``.
         tree_max_depth, tree_min_samples_leaf: CART limits of the predicate trees.
         counterfactual_weight: weight of other states' transitions in a state's tree
             (``synthesis`` module doc; 0 is the paper's in-state rows only).
@@ -240,6 +242,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             restarts find a good one.
         resynthesis_every: control only: real steps between re-syntheses of the FSM's predicates
             from the growing active data (0: never; ``control`` module doc).
+        control_predicate_features: control only: the predicate features of the world model's FSM,
+            at its first synthesis and every re-synthesis, whatever ``predicate_features``. Only
+            ``"transition"`` (``fsm.ROLLOUT_FEATURES``): a rollout has (o, a, predicted o') and no
+            real next observation to score the other primitives on, so an FSM on
+            ``"transition+errors"`` never fires an error predicate in imagination; on
+            ``"transition"`` imagined rollouts take every state change tracking the real episodes
+            takes (PointMass quick data, seeds 0-4; ``fsm`` module doc, with what remains). The
+            control run's ``run_info`` shows this FSM.
         model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size, real_ratio:
             control only: the MBPO loop's (``methods.model_based``), as for ``mbrl``.
         sac_*, gradient_steps: control only: the SAC hyperparameters every control method shares
@@ -292,6 +302,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         "restart_select": set(RESTART_SELECT),
         "synthesis_data": {"active", "all"},
         "resynthesis_every": "[0, inf)",
+        "control_predicate_features": set(ROLLOUT_FEATURES),
     }
 
     def __init__(
@@ -335,6 +346,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         restart_select: str = "error",
         synthesis_data: str = "active",
         resynthesis_every: int = 1000,
+        control_predicate_features: str = "transition",
         model_update_every: int = LOOP_DEFAULTS["model_update_every"],
         rollout_batch_size: int = LOOP_DEFAULTS["rollout_batch_size"],
         rollout_horizon: int = LOOP_DEFAULTS["rollout_horizon"],
@@ -348,12 +360,14 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         sac_learning_starts: int = SAC_DEFAULTS["sac_learning_starts"],
         sac_ent_coef: str = SAC_DEFAULTS["sac_ent_coef"],
         gradient_steps: int = SAC_DEFAULTS["gradient_steps"],
+        sac_trainer: str = SAC_DEFAULTS["sac_trainer"],
         seed: int = 0,
     ):
         ModelBasedSAC.__init__(self, model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size,
                                real_ratio, sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width,
-                               sac_learning_starts, sac_ent_coef, gradient_steps, seed)
+                               sac_learning_starts, sac_ent_coef, gradient_steps, sac_trainer, seed)
         self.resynthesis_every = resynthesis_every
+        self.control_predicate_features = control_predicate_features
         self.n_restarts = n_restarts
         self.switch_rate = switch_rate
         self.restart_select = restart_select
@@ -488,9 +502,12 @@ class SWMPO(ModeMethod, ModelBasedSAC):
         """The unlabelled episodes stage 5 reads by ``synthesis_data`` (offline ones first)."""
         return (list(dataset.offline) if self.synthesis_data == "all" else []) + list(dataset.active)
 
-    def synthesise(self, episodes: Sequence[Episode]) -> Synthesis:
+    def synthesise(self, episodes: Sequence[Episode], features: str | None = None) -> Synthesis:
         """Stage 5 on ``episodes`` (unlabelled): best-primitive labels, pruned with the fitted eps,
-        become the FSM's states and the targets of its predicate trees."""
+        become the FSM's states and the targets of its predicate trees, read on ``features`` (one
+        of ``FEATURE_SETS``; None: ``predicate_features``). The labels do not depend on
+        ``features``, so the FSM's states do not either."""
+        features = self.predicate_features if features is None else features
         tr = Transitions.of(episodes)
         model = PrimitiveModel(self.primitives_, self.standardiser_)
         obs, act, nxt = (torch.as_tensor(a, dtype=torch.float32) for a in (tr.obs, tr.act, tr.nxt))
@@ -498,10 +515,10 @@ class SWMPO(ModeMethod, ModelBasedSAC):
                                    self.standardiser_.target(tr.obs, tr.nxt), dims=self.standardiser_.error_dims)
         labels = active_labels(tr.split(mask_errors(errors, self.present_)), self.eps_, self.present_,
                                self.prune_max_len)
-        feats = predicate_features(model, self.predicate_features, obs, act, nxt).numpy()
+        feats = predicate_features(model, features, obs, act, nxt).numpy()
         trees = fit_predicates(tr.split(feats), labels, self.tree_max_depth, self.tree_min_samples_leaf,
                                self.counterfactual_weight, self.seed)
-        fsm = FSM(self.primitives_, self.standardiser_, sorted(trees), trees, self.predicate_features)
+        fsm = FSM(self.primitives_, self.standardiser_, sorted(trees), trees, features)
         return Synthesis(fsm, labels, len(tr))
 
     def fit(self, dataset: ModeDataset) -> SWMPO:
@@ -621,12 +638,18 @@ class SWMPO(ModeMethod, ModelBasedSAC):
     # -- control (the MBPO loop's hooks) --------------------------------------------------------
 
     def _init_world_model(self, dataset: ModeDataset, env: Any) -> FSMWorldModel:
-        """The FSM of the modes stages, fitted on the offline data only."""
+        """The FSM of the modes stages, fitted on the offline data only, its predicates synthesised
+        on ``control_predicate_features`` (what a rollout has; ``control`` module doc) from the
+        same episodes as the modes task's FSM."""
         if int(self.history) > 1:
             raise ValueError("swmpo history > 1 is for the modes task: the FSM world model steps on the "
                              "env's own observation")
         self.fit(dataset)
         self.synthesis_base_ = self._synthesis_base(dataset)
+        if self.fsm_.features != self.control_predicate_features:
+            with single_threaded():
+                self.fsm_ = self.synthesise(self.synthesis_base_ or list(dataset.offline),
+                                            self.control_predicate_features).fsm
         self.resyntheses_: list[dict[str, Any]] = []
         return FSMWorldModel(self.fsm_)
 
@@ -637,11 +660,16 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             return
         usable = [ep for ep in episodes if len(ep) >= 2]
         with single_threaded():
-            synthesis = self.synthesise(self.synthesis_base_ + usable)
+            synthesis = self.synthesise(self.synthesis_base_ + usable, self.control_predicate_features)
         self.fsm_ = self.wm_.fsm = synthesis.fsm
         self.resyntheses_.append({"step": n_steps, "n_transitions": synthesis.n_transitions,
                                   "n_states": len(synthesis.fsm.states),
                                   "n_tree_nodes": synthesis.fsm.n_tree_nodes()})
+
+    def data_access(self) -> list[str]:
+        """Control: the primitives are fitted on the offline dataset and the FSM synthesised from
+        the active budget (plus the run's own real episodes)."""
+        return ["offline dataset", "active budget"]
 
     def run_info(self) -> dict[str, Any]:
         fsm_json = self.fsm_.to_json()
@@ -651,7 +679,7 @@ class SWMPO(ModeMethod, ModelBasedSAC):
             "fit_times_s": dict(self.fit_times_),
             "fsm": fsm_json,
         }
-        if hasattr(self, "sac_"):  # a control run
+        if hasattr(self, "sac_updates_"):  # a control run
             info.update({**ModelBasedSAC.run_info(self), "resyntheses": self.resyntheses_})
         return info
 
