@@ -15,3 +15,8 @@ presets:
     # The fairness control (cf. REDQ, DroQ): SAC at the model-based methods' update ratio
     # (mbrl.yaml, swmpo.yaml default gradient_steps), on real data only.
     gradient_steps: 10
+pointmass:
+  # SAC's network width, the same for every control method (sac.yaml): chosen on development
+  # seeds 1000-1004 (quick, sac, UTD 1): width 64 vs 256 gave AUC -34.1 vs -33.9 and final return
+  # -2.95 vs -0.88 (one width-64 seed at -10.6), at 2.7x less time a run.
+  sac_net_width: 64

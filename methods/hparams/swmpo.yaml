@@ -13,6 +13,10 @@ pointmass:
   # the held-out layout: 0.959 mean accuracy with all dims, 0.993 with the velocities, the env's
   # dynamics_dims).
   obs_dims: dynamics
+  # SAC's network width, control only, the same for every control method (sac.yaml): chosen on development
+  # seeds 1000-1004 (quick, sac, UTD 1): width 64 vs 256 gave AUC -34.1 vs -33.9 and final return
+  # -2.95 vs -0.88 (one width-64 seed at -10.6), at 2.7x less time a run.
+  sac_net_width: 64
 multi-pointmass:
   # As pointmass (the error dims, beyond the paper, are the preset error-dynamics).
   obs_dims: dynamics
