@@ -33,6 +33,7 @@ to the perf history (``bench.perf``; ``bench perf`` prints it).
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -76,12 +77,11 @@ def fit_swmpo_fsm(dataset: ModeDataset, seed: int, smoke: bool = False) -> World
     """SWMPO's FSM (its pointmass hyperparameters) fitted on the dataset, as its control task does."""
     from bench.hparams import run_params, signature_defaults
     from methods.swmpo import SWMPO
-    from methods.swmpo.control import FSMWorldModel
 
     known = signature_defaults(SWMPO)
     overrides = {k: v for k, v in SMOKE["params"].items() if k in known} if smoke else None
-    model = SWMPO(**run_params("swmpo", ENV_ID, overrides, task="modes"), seed=seed).fit(dataset)
-    return FSMWorldModel(model.fsm_)
+    model = SWMPO(**run_params("swmpo", ENV_ID, overrides, task="control"), seed=seed)
+    return model._init_world_model(dataset, None)  # fits, then the control task's FSM (rollout features)
 
 
 WORLD_MODELS: dict[str, Callable[[ModeDataset, int], WorldModel]] = {"mlp-ensemble": fit_mlp_ensemble,
@@ -288,7 +288,8 @@ def main() -> None:
     parser.add_argument("--widths", nargs="*", type=int, default=[64, 256])
     parser.add_argument("--blocks", nargs="*", type=int, default=[1, 4, 10], metavar="K")
     parser.add_argument("--throughput", type=int, default=0, metavar="STEPS",
-                        help="aggregate real steps/s of K stacked seeds vs K SB3 processes, STEPS real steps each")
+                        help="aggregate real steps/s on one core of K stacked seeds vs K SB3 processes, "
+                             "STEPS real steps each")
     parser.add_argument("--utds", nargs="*", type=int, default=[1, 10], help="SAC updates per real step")
     parser.add_argument("--smoke", action="store_true", help="tiny budget (seconds), for the tests")
     perf.add_arguments(parser)
@@ -311,6 +312,9 @@ def main() -> None:
                 print(f"width {width}, K={k}: stacked update {r['update_ms']:.2f} ms ({r['update_ms'] / k:.2f} ms a "
                       f"seed, {sb3 * k / r['update_ms']:.1f}x SB3); matmul floor {r['matmul_floor_ms']:.2f} ms "
                       f"(update / floor {r['update_ms'] / r['matmul_floor_ms']:.2f})", flush=True)
+        if args.throughput and hasattr(os, "sched_setaffinity"):
+            # Both sides on one core (the SB3 processes inherit it): throughput per core.
+            os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
         for utd in args.utds if args.throughput else []:
             for width in args.widths:
                 for k in args.blocks:

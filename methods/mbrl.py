@@ -1,4 +1,4 @@
-"""mbrl: the monolithic model-based baseline, MBPO with a probabilistic ensemble of MLP dynamics models.
+"""mbrl: the monolithic model-based baseline, MBPO with a probabilistic MLP-ensemble world model.
 
 The world model (``EnsembleDynamics``) follows MBPO (Janner et al. 2019) and mbrl-lib's
 ``GaussianMLP`` and ``mbpo`` configs:
@@ -45,7 +45,20 @@ that arrived since the previous update, before it trains on them (an out-of-samp
 Torch runs on one thread in float32; initialisation, the split, the bootstraps and minibatches
 come from ``seed``, the rollouts' member choices and noise from the ``rng`` passed to ``step``.
 
-FIGURES
+Cost, measured with ``benchmarks/control_perf.py`` (its ``time_learning``, i.e. ``--steps 12000
+--methods mbrl --set sac_trainer=sb3 gradient_steps=1 sac_net_width=256``, the code defaults,
+and ``--methods --world-models mlp-ensemble``), seed 0, one thread. Each run went side by side
+with the previous code (5 deterministic members, 200 Adam steps an update, every member on every
+rollout row) on a busy 2-core machine (load 2-5), so only the ratios carry over (the previous
+code alone on a quiet machine: 225 s):
+
+- 12,000-step PointMass run, these defaults: 1788 s wall, 888 s CPU, model training 1175 s,
+  rollouts 18.7 s; previous code beside it: 1397 s wall, 500 s CPU, 513 s, 43.5 s. Early stopping
+  ended 15 of the 45 updates before the 500-step cap (93 epochs at the first update, 14 at the
+  last). With a 200-step cap (the previous budget): 596 s wall, model 277 s, rollouts 9.4 s,
+  against 537 s, 200 s and 17.3 s.
+- 1024 rollouts x 30 steps: ``step`` 132,931 transitions/s against 14,724; fitting on the quick
+  dataset 105.5 s (early-stopped, <= 3000 steps) against 39.0 s (1000 steps).
 """
 
 from __future__ import annotations

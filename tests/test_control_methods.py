@@ -174,9 +174,11 @@ def test_world_model_beats_no_change_on_held_out_transitions():
         pred, state = wm.step(wm.initial_state(obs, act, nxt), obs, act, rng)
         assert state is None and pred.shape == nxt.shape and pred.dtype == np.float32
         ratio = np.mean((pred - nxt) ** 2, axis=0) / still  # per dim: x, y, vx, vy, goal vector
-        # Measured (seeds 0-2): positions and goal vector <= 0.03, velocities 0.54-0.68 (the
+        # Measured (seeds 0-2): positions and goal vector <= 0.03; velocities 0.28-0.55 for the
+        # elites' mean, 0.61-0.95 for samples, whose error adds the predicted variance (the
         # velocity change depends on the terrain, a map the monolithic model learns from data).
-        assert (ratio[[0, 1, 4, 5]] < 0.1).all() and (ratio[[2, 3]] < 0.85).all(), ratio
+        velocity_limit = 0.85 if rng is None else 1.0
+        assert (ratio[[0, 1, 4, 5]] < 0.1).all() and (ratio[[2, 3]] < velocity_limit).all(), ratio
     assert len(method.new_data_mse_) == 2 and len(method.train_losses_) == 3
 
 

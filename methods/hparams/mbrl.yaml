@@ -1,7 +1,9 @@
 # Per-env hyperparameters of MBRL (methods/mbrl.py), keyed by env id (a `default:` entry for all
-# envs); only what differs from the code defaults, none so far. The defaults (model_train_steps
-# 200, model_update_every 250, rollout_batch_size 400, gradient_steps 1) keep a 12,000-step
-# PointMass run near 4 minutes on one thread (benchmarks/control_perf.py).
+# envs); only what differs from the code defaults. model_train_steps (500) caps the Adam steps of
+# one model update; early stopping (model_patience 5) often ends it sooner. At the code defaults
+# (gradient_steps 1, sac_net_width 256), a 12,000-step PointMass run took about 1.8x the CPU time
+# of the previous 5-member, 200-step model (which took 225 s on one thread on a quiet machine);
+# the figures are in methods/mbrl.py (benchmarks/control_perf.py).
 default:
   sac_trainer: stacked  # seeds train together (methods/sac_block.py); see sac.yaml
   # SAC updates per real step: MBPO runs 20-40; 10 here, for cost on one core (provisional: to be
