@@ -169,9 +169,9 @@ def test_a_trials_seeds_run_in_parallel_with_the_same_result(tmp_path, hmm_yaml,
 
     seeds, calls, execute = (1000, 1001), [], executors.execute
 
-    def counted(specs, executor="local", workers=None):
+    def counted(specs, executor="local", workers=None, block_size=None):
         calls.append((len(specs), workers))
-        return execute(specs, executor, workers)
+        return execute(specs, executor, workers, block_size)
 
     serial = tune.tune("hmm", "toy-switching", 2, "smoke", seeds, tmp_path / "r1", tmp_path / "s1")
     monkeypatch.setattr(executors, "execute", counted)
