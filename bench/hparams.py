@@ -329,6 +329,9 @@ def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "m
     def text(v: Any) -> str:
         return v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
 
-    params = as_recorded(params)
+    # A hyperparameter the record lacks but the method has added since ran at its earlier value
+    # (``canonical`` drops it there): a run recorded with sac_trainer=sb3 is not the stacked default.
+    added = {k: v for k, v in suite.methods().spec(method_id).added_params.items() if k in defaults}
+    params = as_recorded({**added, **params})
     diff = [f"{k}={text(v)}" for k, v in sorted(params.items()) if defaults.get(k, object()) != v]
     return ";".join(diff) or "default"

@@ -13,6 +13,7 @@ from bench.hparams import (
     parse_overrides,
     resolve,
     run_params,
+    settings,
     signature_defaults,
     split_overrides,
 )
@@ -227,3 +228,15 @@ def test_yaml_defaults_and_env_entries_keep_the_papers_algorithm():
                 assert key not in paper or value == paper[key], f"{spec.id} {block}: {key}={value!r}"
         checked += 1
     assert checked >= 1
+
+
+def test_a_run_without_an_added_param_is_labelled_with_its_earlier_value():
+    # sac_trainer=sb3 is the value every earlier control record ran with, so it is not recorded
+    # (canonical); the label still says the run is not the stacked default.
+    from bench.harness import make_specs
+
+    sb3 = make_specs(["sac"], ["pointmass"], [0], "quick", {"sac_trainer": "sb3"}, tasks=["control"])[0]
+    stacked = make_specs(["sac"], ["pointmass"], [0], "quick", tasks=["control"])[0]
+    assert "sac_trainer" not in sb3.params
+    assert settings("sac", "pointmass", sb3.params, "control", "quick") == "sac_trainer=sb3"
+    assert settings("sac", "pointmass", stacked.params, "control", "quick") == "default"
