@@ -46,7 +46,7 @@ def test_a_run_raising_inside_a_worker_is_a_failed_record(local_ray):
     # Past resolve's validation, so the method itself raises in the worker's fit.
     bad = dataclasses.replace(good, params={**good.params, "stickiness": 1.5})
     prepare_data([good])
-    records = {r.run_id: r for r in executors.run_ray([good, bad], 2)}
+    records = {r.run_id: r for r in executors.run_ray([[good], [bad]], 2)}
     assert records[good.run_id].status == "ok"
     assert records[bad.run_id].status == "failed" and "stickiness" in records[bad.run_id].error
 
