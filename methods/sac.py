@@ -54,15 +54,18 @@ def make_sac(env: gym.Env, **kwargs: Any) -> SAC:
     return model
 
 
+def ent_coef_value(ent_coef: str | float) -> str | float:
+    """``sac_ent_coef`` as SB3 and ``StackedSAC`` take it: ``"auto..."`` as is, a fixed value as a float."""
+    return float(ent_coef) if isinstance(ent_coef, str) and not ent_coef.startswith("auto") else ent_coef
+
+
 def sac_kwargs(est: Any, budget: int | None = None) -> dict[str, Any]:
     """SB3 ``SAC`` keyword arguments from an estimator's ``SAC_DEFAULTS`` attributes and ``seed``.
 
     ``budget`` (real steps) clips the learning start to ``budget // 3`` and sizes the buffer.
     """
     starts = est.sac_learning_starts if budget is None else min(est.sac_learning_starts, budget // 3)
-    ent_coef = est.sac_ent_coef
-    if isinstance(ent_coef, str) and not ent_coef.startswith("auto"):
-        ent_coef = float(ent_coef)
+    ent_coef = ent_coef_value(est.sac_ent_coef)
     width = est.sac_net_width
     return {
         "learning_rate": est.sac_learning_rate,

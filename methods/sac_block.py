@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from bench.episode import Episode, ModeDataset
+from methods.sac import ent_coef_value
 from methods.stacked_sac import StackedSAC
 
 
@@ -101,9 +102,7 @@ def train_block(agents: Sequence[Any], env_factories: Sequence[Callable[[int], g
     envs = [f(a.seed) for f, a in zip(env_factories, agents, strict=True)]
     scale = ActionScale(envs[0].action_space)
     obs_dim, act_dim = envs[0].observation_space.shape[0], envs[0].action_space.shape[0]
-    ent_coef = first.sac_ent_coef
-    if isinstance(ent_coef, str) and not ent_coef.startswith("auto"):
-        ent_coef = float(ent_coef)
+    ent_coef = ent_coef_value(first.sac_ent_coef)
     sac = StackedSAC([a.seed for a in agents], obs_dim, act_dim, first.sac_net_width, first.sac_learning_rate,
                      first.sac_gamma, first.sac_tau, ent_coef)
     replay = StackedReplay(k_all, budget, obs_dim, act_dim)
