@@ -3,7 +3,7 @@
 # Every control method shares the SAC settings with the same names and defaults, so an override
 # here should be made for mbrl and swmpo too, or the comparison changes two things at once
 # (tests/test_control.py checks it). The one exception is the update ratio, gradient_steps: sac's
-# default row is SAC's own, 1 update per real step; the model-based methods run 10, and the
+# default row is SAC's own, 1 update per real step; the model-based methods run 3, and the
 # model-utd preset is sac at their ratio, so a board separates "more updates" from "a model".
 default:
   # Seeds of a configuration train together in one process (methods/sac_block.py); a seed's record
@@ -14,9 +14,14 @@ presets:
   model-utd:
     # The fairness control (cf. REDQ, DroQ): SAC at the model-based methods' update ratio
     # (mbrl.yaml, swmpo.yaml default gradient_steps), on real data only.
-    gradient_steps: 10
+    gradient_steps: 3
 pointmass:
   # SAC's network width, the same for every control method (sac.yaml): chosen on development
   # seeds 1000-1004 (quick, sac, UTD 1): width 64 vs 256 gave AUC -34.1 vs -33.9 and final return
   # -2.95 vs -0.88 (one width-64 seed at -10.6), at 2.7x less time a run.
+  sac_net_width: 64
+lidar-racing:
+  # SAC's network width, the same for every control method (sac.yaml): chosen on development seeds
+  # 1000-1002 (quick, sac, UTD 1): width 64 vs 256 gave mean AUC 48.1 vs 49.4 and final return 84.7 vs
+  # 72.4, at 3.8x less time a block (124 s vs 475 s for the 3 seeds).
   sac_net_width: 64

@@ -36,6 +36,10 @@ salamander:
   primitive_epochs: 52.692990979813814
   z_dim: 3
 lidar-racing:
+  # SAC's network width, control only, the same for every control method (sac.yaml): chosen on development seeds
+  # 1000-1002 (quick, sac, UTD 1): width 64 vs 256 gave mean AUC 48.1 vs 49.4 and final return 84.7 vs
+  # 72.4, at 3.8x less time a block (124 s vs 475 s for the 3 seeds).
+  sac_net_width: 64
   # bench tune: study swmpo-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5710
   beta: 0.013981961408994055
   eps_quantile: 0.09049441187439189
@@ -104,6 +108,8 @@ smoke:
 default:
   # Control only (the modes task reads none of these).
   sac_trainer: stacked  # seeds train together (methods/sac_block.py); see sac.yaml
-  # SAC updates per real step: MBPO runs 20-40; 10 here, for cost on one core (provisional: to be
-  # chosen on development seeds 1000+ with the same budget for every method). The same as mbrl's.
-  gradient_steps: 10
+  # The update ratio and the model schedule of the quick matrix, the same as mbrl's (mbrl.yaml says why:
+  # set by cost, not chosen on development seeds).
+  gradient_steps: 3
+  model_update_every: 1000
+  rollout_batch_size: 1600
