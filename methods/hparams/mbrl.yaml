@@ -34,3 +34,9 @@ lidar-racing:
   # 1000-1002 (quick, sac, UTD 1): width 64 vs 256 gave mean AUC 48.1 vs 49.4 and final return 84.7 vs
   # 72.4, at 3.8x less time a block (124 s vs 475 s for the 3 seeds).
   sac_net_width: 64
+cheetah-terrain:
+  # SAC's network width, the same for every control method (sac.yaml), set by cost against the
+  # development seeds: on seeds 1000-1002 (quick, sac, UTD 1) width 256 did better than 64 (mean AUC 95.2
+  # vs 67.8, final return 162.5 vs 142.1) at 4.2x the time (525 s vs 125 s for the 3 seeds); at 256 the
+  # quick matrix's cheetah rows alone would take ~6 core-hours here. Run 256 with --set sac_net_width=256.
+  sac_net_width: 64

@@ -113,3 +113,9 @@ default:
   gradient_steps: 3
   model_update_every: 1000
   rollout_batch_size: 1600
+cheetah-terrain:
+  # SAC's network width, control only, the same for every control method (sac.yaml), set by cost against the
+  # development seeds: on seeds 1000-1002 (quick, sac, UTD 1) width 256 did better than 64 (mean AUC 95.2
+  # vs 67.8, final return 162.5 vs 142.1) at 4.2x the time (525 s vs 125 s for the 3 seeds); at 256 the
+  # quick matrix's cheetah rows alone would take ~6 core-hours here. Run 256 with --set sac_net_width=256.
+  sac_net_width: 64
