@@ -11,13 +11,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from bench import suite
+from bench import paths, suite
 from bench.data import collect
 from bench.hparams import HParamError, parse_overrides
 from bench.registry import UnknownIdError
 from bench.specs import CAPABILITIES, check_profile, check_seeds
 
-DEFAULT_RESULTS = "results"
+DEFAULT_RESULTS = str(paths.results_dir())  # $MODEBENCH_RESULTS or ./results
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}  # printed per finished run
 
 
@@ -37,19 +37,22 @@ def _progress(iterable, **kwargs):
 
 
 def cmd_list(args: argparse.Namespace) -> int:
+    registry = suite.envs() if args.what == "envs" else suite.methods()
     if args.what == "envs":
         rows = [{"id": s.id, "gym_id": s.gym_id, "modes": list(s.mode_names),
                  "offline_variants": list(s.offline_variants), "active_variant": s.active_variant[0],
-                 "description": s.description} for s in suite.envs()]
+                 "description": s.description} for s in registry]
     else:
         rows = [{"id": s.id, "capabilities": list(s.capabilities), "sees_labels": s.sees_labels,
-                 "extra": s.extra, "description": s.description} for s in suite.methods()]
+                 "extra": s.extra, "description": s.description} for s in registry]
+    for row in rows:  # "modebench", or the distribution of the plugin that registered it
+        row["origin"] = registry.origin_of(row["id"])
     if args.json:
         print(json.dumps(rows, indent=2))
         return 0
     for row in rows:
         detail = ", ".join(row["modes"]) if args.what == "envs" else ", ".join(row["capabilities"])
-        print(f"{row['id']:<20} {detail:<32} {row['description']}")
+        print(f"{row['id']:<20} {detail:<32} {row['origin']:<16} {row['description']}")
     return 0
 
 
@@ -125,14 +128,16 @@ def _best_preset_hints(specs: list, presets_given: list[str]) -> list[str]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from bench import estimate, records
+    """``bench.api.plan`` and ``run_plan``, with the skip count, hints and cost estimate printed
+    before and one line per finished run."""
+    from bench import api, estimate, records
     from bench.executors import default_workers
-    from bench.harness import make_specs, pending, run_specs
+    from bench.harness import pending
 
     check_execution(args)
     results = results_dir(args.results)
     overrides = parse_overrides(args.set or [])
-    specs = make_specs(args.method, args.env, _seeds(args), args.profile, overrides, args.task, args.preset)
+    specs = api.plan(args.method, args.env, _seeds(args), args.profile, args.task, overrides, args.preset)
     todo, _ = pending(specs, results)
     skipped = len(specs) - len(todo)
     if skipped:
@@ -144,12 +149,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     failed = 0
-    for record in run_specs(todo, results, args.executor, args.workers, _progress, args.block_size):
+
+    def report(record: records.RunRecord) -> None:
+        nonlocal failed
         failed += record.status != "ok"
         key = HEADLINE[record.task]
         score = record.metrics.get(key)
         detail = f"{key}={score:.4f}" if score is not None else record.error
         print(f"{record.status:<6} {record.run_id:<52} {record.wall_time_s:7.1f}s  {detail}", flush=True)
+
+    api.run_plan(specs, results, args.executor, args.workers, args.block_size, _progress, on_record=report)
     print(f"{len(todo)} run(s) done, {failed} failed; records in {records.records_path(results)}")
     return 1 if failed else 0
 

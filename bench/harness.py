@@ -168,13 +168,14 @@ def data_repairs(env: str, protocol_params: dict[str, Any]) -> list[dict[str, st
 
 def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, profile: str,
                overrides: dict[str, Any] | None = None, tasks: list[str] | None = None,
-               presets: list[str] | None = None) -> list[RunSpec]:
+               presets: list[str] | None = None, method_params: list[dict[str, Any]] | None = None) -> list[RunSpec]:
     """Validate everything (ids, profile, seeds, tasks, presets, hyperparameters) and build the
     matrix's specs.
 
     Every method runs each of its capabilities among ``tasks`` (default: all). ``seeds`` None:
     each env's profile seed count. ``presets``: ``--preset`` values (``hparams.split_presets``;
-    ``best`` is each env's own best known preset).
+    ``best`` is each env's own best known preset). ``method_params``: per entry of ``methods``,
+    hyperparameters of a method object (``bench.api``), a layer under ``overrides``.
     """
     check_profile(profile)
     tasks = list(tasks or CAPABILITIES)
@@ -186,8 +187,9 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
     specs = []
     if seeds is not None:
         check_seeds(seeds)
+    layers = method_params or [{} for _ in methods]
     for env in env_specs:
-        for method in method_specs:
+        for method, layer in zip(method_specs, layers, strict=True):
             method_tasks = [t for t in tasks if t in method.capabilities]
             if not method_tasks:
                 raise ValueError(f"method {method.id!r} has no {' or '.join(repr(t) for t in tasks)} capability")
@@ -199,7 +201,7 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
             check_extra(method)
             preset = preset_name(method.id, env.id, per_preset[method.id])
             for task in method_tasks:
-                params = run_params(method.id, env.id, per_method[method.id], task, preset, profile)
+                params = run_params(method.id, env.id, {**layer, **per_method[method.id]}, task, preset, profile)
                 n_default = env.budget(profile).default_seeds(task)
                 specs += [RunSpec(method.id, env.id, seed, profile, params,
                                   protocol.protocol_params(env.id, profile, seed, task), task, preset)

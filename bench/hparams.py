@@ -85,15 +85,16 @@ def split_overrides(overrides: dict[str, Any], method_ids: list[str]) -> dict[st
     A method-prefixed key beats the same bare key whatever their order on the command line.
     """
     per: dict[str, dict[str, Any]] = {m: {} for m in method_ids}
+    # The last dot: a method given by its class path ("pkg.module:Class.k") has dots of its own.
     for key, value in overrides.items():
-        target, dot, _ = key.partition(".")
+        target, dot, _ = key.rpartition(".")
         if dot and target not in per:
             raise HParamError(f"--set {key}: method {target!r} is not in this run")
         if not dot:
             for m in method_ids:
                 per[m][key] = value
     for key, value in overrides.items():
-        target, dot, name = key.partition(".")
+        target, dot, name = key.rpartition(".")
         if dot:
             per[target][name] = value
     return per

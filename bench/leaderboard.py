@@ -14,15 +14,17 @@ from __future__ import annotations
 
 import hashlib
 import json
+import sys
+import types
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
 
-from bench import hparams, records, stats, suite
+from bench import hparams, paths, records, stats, suite
 from bench.metrics import METRIC_KEYS
 
-LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboards"
+LEADERBOARD_DIR = paths.leaderboard_dir()  # the checkout's leaderboards/, else ./leaderboards
 GROUP = ["env", "method", "profile", "config", "settings", "preset"]
 AGGREGATE_ENV = "paper-envs"  # the aggregate rows' env column
 
@@ -218,3 +220,16 @@ def write(task: str, results_dir: str | Path, out_dir: str | Path = LEADERBOARD_
     tmp.replace(out)
     return out, frame
 
+
+
+class _CallableModule(types.ModuleType):
+    """``bench.leaderboard(results, task)`` is the API's board (``bench.api.leaderboard``): the
+    package attribute is this module once any code imports it, so the module itself is callable."""
+
+    def __call__(self, results: str | Path | None = None, task: str = "modes") -> pd.DataFrame:
+        from bench.api import leaderboard
+
+        return leaderboard(results, task)
+
+
+sys.modules[__name__].__class__ = _CallableModule

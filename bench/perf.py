@@ -21,7 +21,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-DEFAULT_HISTORY = Path(__file__).resolve().parent.parent / "records" / "perf"
+from bench import paths
+
+DEFAULT_HISTORY = paths.perf_history_dir()  # the checkout's records/perf, else ./records/perf
 NOT_ARGS = ("record", "history", "json")  # where a script's output goes, not what it measured
 
 

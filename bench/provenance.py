@@ -8,6 +8,7 @@ from importlib import metadata
 from pathlib import Path
 
 import bench
+from bench import paths
 
 TRACKED_PACKAGES = (
     "numpy", "scipy", "scikit-learn", "torch", "gymnasium", "stable-baselines3", "minari",
@@ -22,7 +23,9 @@ DATA_PATHS = ("records",)
 
 @functools.cache
 def git_commit() -> str:
-    return describe_commit(Path(__file__).resolve().parent.parent)
+    if not paths.in_checkout():  # an installed package: a repository around site-packages is not its code
+        return "unknown"
+    return describe_commit(paths.SOURCE_ROOT)
 
 
 def describe_commit(root: Path) -> str:

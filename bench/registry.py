@@ -1,14 +1,18 @@
 """A generic registry of frozen specs keyed by short ids (gymnasium/dm_control style).
 
 Entry points are ``"module:attr"`` strings so registering imports nothing heavy and specs stay
-picklable for process pools and Ray.
+picklable for process pools and Ray. Each spec remembers its origin: ``"modebench"`` for the
+suite's own, a plugin's distribution name for those it registered (``bench.plugins``). A registry
+may also resolve an unregistered ``"module:attr"`` id on demand (``resolve``: a one-off class),
+without listing it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import importlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any, Generic, Protocol, TypeVar
 
 
@@ -38,24 +42,62 @@ def load_entry_point(entry_point: str) -> Any:
     return getattr(importlib.import_module(module_name), attr)
 
 
-class Registry(Generic[T]):
-    """Id -> spec mapping. ``kind`` names the registry in error messages ("env", "method")."""
+BUILTIN = "modebench"  # the origin of the suite's own specs
 
-    def __init__(self, kind: str) -> None:
+
+class Registry(Generic[T]):
+    """Id -> spec mapping. ``kind`` names the registry in error messages ("env", "method").
+
+    ``resolve``: builds the spec of an unregistered ``"module:attr"`` id (or raises
+    UnknownIdError); such specs are cached apart, so ``ids``, ``list`` and ``in`` show only
+    registered ones.
+    """
+
+    def __init__(self, kind: str, resolve: Callable[[str], T] | None = None) -> None:
         self.kind = kind
         self._specs: dict[str, T] = {}
+        self._origins: dict[str, str] = {}
+        self._origin = BUILTIN
+        self._resolve = resolve
+        self._resolved: dict[str, T] = {}
 
     def register(self, spec: T) -> T:
         if spec.id in self._specs:
             raise DuplicateIdError(f"{self.kind} id {spec.id!r} is already registered")
         self._specs[spec.id] = spec
+        self._origins[spec.id] = self._origin
         return spec
 
-    def spec(self, spec_id: str) -> T:
+    @contextlib.contextmanager
+    def origin(self, name: str) -> Iterator[None]:
+        """Specs registered in the block come from ``name``; if the block raises, they are
+        unregistered again, so a plugin that fails half-way leaves nothing behind."""
+        before, previous = set(self._specs), self._origin
+        self._origin = name
         try:
+            yield
+        except BaseException:
+            for spec_id in set(self._specs) - before:
+                del self._specs[spec_id], self._origins[spec_id]
+            raise
+        finally:
+            self._origin = previous
+
+    def origin_of(self, spec_id: str) -> str:
+        """Where a spec came from: ``"modebench"``, a plugin's distribution, or ``"module:attr"``
+        for a one-off class resolved by its path."""
+        self.spec(spec_id)
+        return self._origins.get(spec_id, "module:attr")
+
+    def spec(self, spec_id: str) -> T:
+        if spec_id in self._specs:
             return self._specs[spec_id]
-        except KeyError:
-            raise UnknownIdError(self._unknown_message(spec_id)) from None
+        if spec_id in self._resolved:
+            return self._resolved[spec_id]
+        if self._resolve is not None and ":" in spec_id:
+            self._resolved[spec_id] = self._resolve(spec_id)
+            return self._resolved[spec_id]
+        raise UnknownIdError(self._unknown_message(spec_id))
 
     def _unknown_message(self, spec_id: str) -> str:
         close = difflib.get_close_matches(spec_id, self._specs, n=3, cutoff=0.5)

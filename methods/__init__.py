@@ -1,18 +1,41 @@
 """Every suite method is registered here. Adding a method = one module + one ``register`` call
 + (optionally) ``methods/hparams/<id>.yaml``, keyed by env id, holding only what differs from the
-code's defaults."""
+code's defaults.
+
+A method outside the suite registers the same way from a plugin (``bench.plugins``), or runs
+unregistered by its class path, ``"package.module:Class"`` (``class_spec``)."""
 
 from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
 
-from bench.registry import Registry
+from bench.registry import Registry, UnknownIdError, load_entry_point
 from bench.specs import MethodSpec
 from methods._ssm import INSTALL_HINT as SSM_INSTALL_HINT
 
-METHODS: Registry[MethodSpec] = Registry("method")
 HPARAMS_DIR = Path(__file__).resolve().parent / "hparams"
+# capability -> the methods a class must have for it (the contract of methods/base.py)
+CAPABILITY_METHODS = {"modes": ("fit", "predict_modes"), "control": ("learn", "act")}
+
+
+def class_spec(path: str) -> MethodSpec:
+    """The spec of a one-off method class named by its path ``"package.module:Class"``: its
+    capabilities are those whose methods it has, its hyperparameters its code defaults."""
+    try:
+        cls = load_entry_point(path)
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise UnknownIdError(f"unknown method {path!r}: cannot load it as module:Class ({type(exc).__name__}: "
+                             f"{exc})") from None
+    capabilities = tuple(c for c, needs in CAPABILITY_METHODS.items() if all(hasattr(cls, n) for n in needs))
+    if not isinstance(cls, type) or not capabilities:
+        raise UnknownIdError(f"method {path!r} is not a method class: it needs fit and predict_modes (modes) "
+                             f"or learn and act (control)")
+    doc = (cls.__doc__ or "").strip().splitlines()
+    return MethodSpec(path, path, capabilities=capabilities, description=doc[0] if doc else "")
+
+
+METHODS: Registry[MethodSpec] = Registry("method", resolve=class_spec)
 
 
 def register(spec: MethodSpec) -> MethodSpec:
