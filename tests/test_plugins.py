@@ -226,3 +226,33 @@ def test_the_example_plugin_runs_through_the_cli_and_the_api(plugin_site, tmp_pa
                    site=plugin_site, cwd=tmp_path)
     assert board.returncode == 0, board.stderr
     assert CLASS_PATH in (tmp_path / "boards" / "mode_id.csv").read_text()
+
+
+@pytest.mark.slow
+def test_the_suite_s_wheel_works_outside_the_checkout(tmp_path):
+    """The wheel (not the editable install) holds the package data, runs `bench list` and a smoke run
+    from a folder outside the checkout, and writes nothing inside its install folder."""
+    pytest.importorskip("setuptools", minversion="70.1")
+    source = shutil.copytree(ROOT, tmp_path / "src", ignore=shutil.ignore_patterns(
+        ".venv", ".git", ".cache", "results", "records", "leaderboards", "*.egg-info", "__pycache__", "build"))
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation", "--no-index",
+                    "-w", str(tmp_path / "dist"), str(source)], check=True, capture_output=True, timeout=300)
+    (wheel,) = (tmp_path / "dist").glob("modebench-*.whl")
+    site = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-index", "--target", str(site),
+                    str(wheel)], check=True, capture_output=True, timeout=300)
+    installed = sorted(p for p in site.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    assert site / "methods" / "hparams" / "swmpo.yaml" in installed
+    work = tmp_path / "work"
+    work.mkdir()
+    where = python("-c", "import bench; print(bench.__file__)", site=site, cwd=work)
+    assert where.stdout.strip() == str(site / "bench" / "__init__.py"), where.stderr
+    listed = python("-m", "bench.cli", "list", "methods", site=site, cwd=work)
+    assert listed.returncode == 0 and "swmpo" in listed.stdout, listed.stderr
+    run = python("-m", "bench.cli", "run", "--method", "hmm", "--env", "toy-switching", "--profile", "smoke",
+                 "--seed", "0", site=site, cwd=work)
+    assert run.returncode == 0 and (work / "results" / "records.jsonl").is_file(), run.stderr
+    board = python("-m", "bench.cli", "leaderboard", site=site, cwd=work)
+    assert board.returncode == 0 and (work / "leaderboards" / "mode_id.csv").is_file(), board.stderr
+    after = sorted(p for p in site.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    assert after == installed
