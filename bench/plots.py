@@ -105,14 +105,17 @@ def reward_curves(records: Sequence[RunRecord], out_dir: str | Path) -> list[Pat
     for env, env_runs in _by_env(runs).items():
         fig = Figure(figsize=(7, 4.2), layout="constrained")
         ax = fig.subplots()
+        seen: set[str] = set()
         for label, rs in groups(env_runs).items():
             steps = [s for s in rs[0].curves["steps"] if all(s in r.curves["steps"] for r in rs[1:])]
             if not steps:
                 continue
             y = np.array([[r.curves["eval_return_mean"][r.curves["steps"].index(s)] for s in steps] for r in rs])
             band = np.array([mean_interval(y[:, j]) for j in range(len(steps))])
-            colour = colours[rs[0].method]
-            ax.plot(steps, band[:, 0], color=colour, label=f"{label} (n={len(rs)})")
+            colour = colours[rs[0].method]  # a method's colour; its second and later rows dashed
+            style = "--" if rs[0].method in seen else "-"
+            seen.add(rs[0].method)
+            ax.plot(steps, band[:, 0], color=colour, linestyle=style, label=f"{label} (n={len(rs)})")
             ax.fill_between(steps, band[:, 1], band[:, 2], color=colour, alpha=0.2, linewidth=0)
         ax.set(xlabel="real env steps", ylabel="evaluation return",
                title=f"{env}: mean evaluation return, 95% bootstrap CI over seeds")
