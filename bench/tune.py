@@ -154,14 +154,13 @@ def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: 
            results: Path, executor: str = "local", workers: int = 1) -> tuple[float, list[str]]:
     """Mean objective over the seeds (a failed run scores 0) and the run ids used. The seeds not
     yet recorded run through the executor (``workers`` of them at once), each recorded as it ends."""
-    from bench.harness import make_specs, pending, run_specs
+    from bench.api import run_plan
+    from bench.harness import make_specs
 
     specs = make_specs([method], [env], list(seeds), profile, {f"{method}.{k}": v for k, v in values.items()},
                        ["modes"])
-    todo, done = pending(specs, results)
-    for record in run_specs(todo, results, executor, workers):
-        done[record.run_id] = record
-    scores = [done[s.run_id].metrics.get(OBJECTIVE, 0.0) if done[s.run_id].status == "ok" else 0.0 for s in specs]
+    records = run_plan(specs, results, executor, workers)  # earlier ok records for the runs already done
+    scores = [r.metrics.get(OBJECTIVE, 0.0) if r.status == "ok" else 0.0 for r in records]
     return sum(scores) / len(scores), [s.run_id for s in specs]
 
 
