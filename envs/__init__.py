@@ -85,7 +85,7 @@ register(
                             rl_steps=300, eval_every=100, eval_episodes=2),
             "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=200,
                             n_seeds=5, fit_time_limit_s=900,
-                            rl_steps=12000, eval_every=1000, eval_episodes=5),
+                            rl_steps=12000, eval_every=1000, eval_episodes=5, rl_seeds=10),  # issue 28: 10 control seeds
             "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=400,
                             n_seeds=10, fit_time_limit_s=3600,
                             rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
@@ -242,7 +242,7 @@ register(
                             rl_steps=300, eval_every=100, eval_episodes=2),
             "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
                             fit_time_limit_s=600,
-                            rl_steps=12000, eval_every=2000, eval_episodes=3),
+                            rl_steps=12000, eval_every=2000, eval_episodes=3, rl_seeds=10),  # issue 28: 10 control seeds
             "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=500, n_seeds=10,
                             fit_time_limit_s=3600,
                             rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
