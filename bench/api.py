@@ -96,22 +96,36 @@ def in_process_only(specs: list[RunSpec]) -> bool:
     return any(s.method.startswith("__main__:") for s in specs)
 
 
+def check_run_options(executor: str = "local", workers: int | None = None, block_size: int | None = None,
+                      results: str | Path | None = None) -> Path:
+    """How a plan is to run, checked before anything is planned or run (``bench run``, ``bench tune``
+    and ``run_plan`` alike); the results folder, which may not exist yet but may not be a file."""
+    from bench.executors import check_executor
+
+    check_executor(executor)
+    for name, value in (("workers", workers), ("block-size", block_size)):
+        if value is not None and value < 1:
+            raise ValueError(f"--{name} must be at least 1")
+    return results_folder(results)
+
+
+def results_folder(path: str | Path | None, option: str = "--results") -> Path:
+    """A results folder (None: the default one): it may not exist yet, but it may not be a file."""
+    folder = Path(path) if path is not None else paths.results_dir()
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{option} {folder} is a file; give a folder (its records go to {folder}/records.jsonl)")
+    return folder
+
+
 def run_plan(specs: list[RunSpec], results: str | Path | None = None, executor: str = "local",
              workers: int | None = None, block_size: int | None = None, progress: Callable | None = None,
              on_record: Callable[[RunRecord], None] | None = None) -> list[RunRecord]:
     """Run the specs not yet recorded ok in ``results`` and return every spec's record, in the
     specs' order: the earlier ok record of a run already done, else the new one. ``on_record``
     sees each new record as it is appended."""
-    from bench.executors import check_executor
     from bench.harness import pending, run_specs
 
-    check_executor(executor)
-    for name, value in (("workers", workers), ("block_size", block_size)):
-        if value is not None and value < 1:
-            raise ValueError(f"{name} must be at least 1")
-    results = Path(results) if results is not None else paths.results_dir()
-    if results.exists() and not results.is_dir():
-        raise ValueError(f"results {results} is a file; give a folder")
+    results = check_run_options(executor, workers, block_size, results)
     todo, done = pending(specs, results)
     workers = 1 if in_process_only(todo) else workers
     new = {}

@@ -57,7 +57,8 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _seeds(args: argparse.Namespace) -> list[int] | None:
-    """The explicit seeds, or None for each env's profile seed count."""
+    """The explicit seeds, or None for each env's profile seed count (checked where they are used:
+    ``harness.make_specs`` for a run, ``cmd_collect`` here)."""
     if args.seed is not None:
         seeds = list(args.seed)
     elif args.seeds is not None:
@@ -66,7 +67,6 @@ def _seeds(args: argparse.Namespace) -> list[int] | None:
         seeds = list(range(args.seeds))
     else:
         return None
-    check_seeds(seeds)
     return seeds
 
 
@@ -76,8 +76,10 @@ def cmd_collect(args: argparse.Namespace) -> int:
 
     check_profile(args.profile)
     specs = [suite.envs().spec(e) for e in args.env]
+    seeds = _seeds(args) or [0]
+    check_seeds(seeds)
     for spec in specs:
-        for seed in _seeds(args) or [0]:
+        for seed in seeds:
             groups = protocol.data_requests(spec.id, protocol.protocol_params(spec.id, args.profile, seed))
             requests = [r for rs in groups.values() for r in rs]
             loaded = {r: collect(r) for r in _progress(requests, desc=f"collect {spec.id} seed {seed}",
@@ -92,23 +94,18 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def check_execution(args: argparse.Namespace) -> None:
-    """``--executor`` and ``--workers`` of ``run`` and ``tune``."""
-    from bench.executors import check_executor
+def check_execution(args: argparse.Namespace) -> Path:
+    """``--executor``, ``--workers``, ``--block-size`` and ``--results`` of ``run`` and ``tune``
+    (``api.check_run_options``); the results folder."""
+    from bench import api
 
-    check_executor(args.executor)
-    if args.workers is not None and args.workers < 1:
-        raise UsageError("--workers must be at least 1")
-    if getattr(args, "block_size", None) is not None and args.block_size < 1:
-        raise UsageError("--block-size must be at least 1")
+    return api.check_run_options(args.executor, args.workers, getattr(args, "block_size", None), args.results)
 
 
 def results_dir(path: str, option: str = "--results") -> Path:
-    """A results folder argument: it may not exist yet, but it may not be a file."""
-    folder = Path(path)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError(f"{option} {path} is a file; give a folder (its records go to {folder}/records.jsonl)")
-    return folder
+    from bench import api
+
+    return api.results_folder(path, option)
 
 
 def _best_preset_hints(specs: list, presets_given: list[str]) -> list[str]:
@@ -134,8 +131,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from bench.executors import default_workers
     from bench.harness import pending
 
-    check_execution(args)
-    results = results_dir(args.results)
+    results = check_execution(args)
     overrides = parse_overrides(args.set or [])
     specs = api.plan(args.method, args.env, _seeds(args), args.profile, args.task, overrides, args.preset)
     todo, _ = pending(specs, results)
@@ -173,7 +169,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
     check_execution(args)
-    results_dir(args.results)
     for method in args.method:  # validate everything before the first trial
         suite.methods().spec(method)
         tune.search_space(method)

@@ -38,7 +38,7 @@ from bench.hparams import (
 )
 from bench.metrics import apply_mapping, errors_by_switch_distance, match_labels, score_episodes, score_groups
 from bench.records import RunRecord
-from bench.specs import CAPABILITIES, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
+from bench.specs import CAPABILITIES, EnvSpec, MethodSpec, RunSpec, check_profile, check_seeds, check_tasks
 from bench.threads import single_threaded
 
 
@@ -180,24 +180,17 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
     check_profile(profile)
     tasks = list(tasks or CAPABILITIES)
     check_tasks(tasks)
+    if seeds is not None:
+        check_seeds(seeds)
     env_specs = [suite.envs().spec(e) for e in envs]
     method_specs = [suite.methods().spec(m) for m in methods]
     per_method = split_overrides(overrides or {}, methods)
     per_preset = split_presets(presets or [], methods)
-    specs = []
-    if seeds is not None:
-        check_seeds(seeds)
     layers = method_params or [{} for _ in methods]
+    specs = []
     for env in env_specs:
         for method, layer in zip(method_specs, layers, strict=True):
-            method_tasks = [t for t in tasks if t in method.capabilities]
-            if not method_tasks:
-                raise ValueError(f"method {method.id!r} has no {' or '.join(repr(t) for t in tasks)} capability")
-            # An env without a control budget (rl_steps 0: no actions or no task) has no control task.
-            method_tasks = [t for t in method_tasks if t != "control" or env.budget(profile).rl_steps > 0]
-            if not method_tasks:
-                raise ValueError(f"env {env.id!r} has no control task (rl_steps is 0 under the {profile!r} profile); "
-                                 f"method {method.id!r} has no other task to run on it")
+            method_tasks = tasks_to_run(method, env, tasks, profile)
             check_extra(method)
             preset = preset_name(method.id, env.id, per_preset[method.id])
             for task in method_tasks:
@@ -207,6 +200,20 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
                                   protocol.protocol_params(env.id, profile, seed, task), task, preset)
                           for seed in (seeds if seeds is not None else range(n_default))]
     return specs
+
+
+def tasks_to_run(method: MethodSpec, env: EnvSpec, tasks: list[str], profile: str) -> list[str]:
+    """The method's capabilities among ``tasks``, ``control`` only where the env has a control task
+    under the profile; refused where none is left."""
+    method_tasks = [t for t in tasks if t in method.capabilities]
+    if not method_tasks:
+        raise ValueError(f"method {method.id!r} has no {' or '.join(repr(t) for t in tasks)} capability")
+    # An env without a control budget (rl_steps 0: no actions or no task) has no control task.
+    method_tasks = [t for t in method_tasks if t != "control" or env.budget(profile).rl_steps > 0]
+    if not method_tasks:
+        raise ValueError(f"env {env.id!r} has no control task (rl_steps is 0 under the {profile!r} profile); "
+                         f"method {method.id!r} has no other task to run on it")
+    return method_tasks
 
 
 def _caches_beside_the_data() -> None:

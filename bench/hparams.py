@@ -250,22 +250,22 @@ def resolve(method_id: str, env_id: str, overrides: dict[str, Any] | None = None
 
 
 @functools.cache
-def _env_shape(env_id: str) -> tuple[int, tuple[int, ...] | None]:
-    """(observation size, ``dynamics_dims`` or None), read off the env's active variant."""
-    from bench.rollout import dynamics_dims, make_env
+def _obs_size(env_id: str) -> int:
+    """The observation size, read off the env's active variant (only to check explicit dims)."""
+    from bench.rollout import make_env
 
     env = make_env(env_id, suite.envs().spec(env_id).active_variant[0])
     try:
         agents = getattr(env, "possible_agents", None)
         space = env.observation_space(agents[0]) if agents else env.observation_space
-        return int(np.prod(space.shape)), dynamics_dims(env)
+        return int(np.prod(space.shape))
     finally:
         env.close()
 
 
 def env_dynamics_dims(env_id: str) -> tuple[int, ...] | None:
-    """The env's ``dynamics_dims`` (read off its active variant), or None where it names none."""
-    return _env_shape(env_id)[1]
+    """The env's ``dynamics_dims`` (its spec's), or None where it names none."""
+    return suite.envs().spec(env_id).dynamics_dims
 
 
 def _env_dims(method_id: str, env_id: str, key: str, value: Any) -> list[int] | None:
@@ -273,8 +273,8 @@ def _env_dims(method_id: str, env_id: str, key: str, value: Any) -> list[int] | 
     ``dynamics_dims``; refused where the env names none or a dim is outside its observation."""
     if value is None:
         return None
-    size, dynamics = _env_shape(env_id)
     if value == DYNAMICS:
+        dynamics = env_dynamics_dims(env_id)
         if dynamics is None:
             raise HParamError(f"{method_id}: {key}=dynamics, but env {env_id!r} names no dynamics_dims")
         return list(dynamics)
@@ -282,6 +282,7 @@ def _env_dims(method_id: str, env_id: str, key: str, value: Any) -> list[int] | 
             not all(isinstance(d, int) and not isinstance(d, bool) for d in value):
         raise HParamError(f"{method_id}: {key} must be a non-empty list of observation dims or "
                           f"{DYNAMICS!r}, got {value!r}")
+    size = _obs_size(env_id)
     bad = [d for d in value if not 0 <= d < size]
     if bad:
         raise HParamError(f"{method_id}: {key} dim {bad[0]} does not exist in env {env_id!r} "

@@ -11,6 +11,8 @@ from typing import Any
 PROFILES = ("smoke", "quick", "paper")
 CAPABILITIES = ("modes", "control")  # a run's task is one of these
 ENV_APIS = ("gymnasium", "parallel")  # EnvSpec.api: a gymnasium.Env or a pettingzoo.ParallelEnv
+# The statistical env contracts of tests/test_envs.py an env may be measured not to meet (known_limits).
+ENV_CONTRACTS = ("single_step_identifiable", "distinct_dynamics")
 
 
 def check_profile(profile: str) -> None:
@@ -64,6 +66,35 @@ class Budget:
         return self.rl_seeds or self.n_seeds if task == "control" else self.n_seeds
 
 
+# What an env's Budget holds unless its registration says otherwise (``budgets``); the control
+# entries only for an env with a control task. Changing one changes the protocol, and so the run
+# ids, of every env that does not override it.
+DEFAULT_BUDGETS = {
+    "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
+                    fit_time_limit_s=300),
+    "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5,
+                    fit_time_limit_s=600),
+    "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=200, n_seeds=10,
+                    fit_time_limit_s=3600),
+}
+DEFAULT_CONTROL = {
+    "smoke": {"rl_steps": 300, "eval_every": 100, "eval_episodes": 2},
+    "quick": {"rl_steps": 12000, "eval_every": 1000, "eval_episodes": 5},
+    "paper": {"rl_steps": 100000, "eval_every": 5000, "eval_episodes": 10, "rl_seeds": 64},
+}
+
+
+def budgets(*, control: bool = False, **overrides: dict[str, Any]) -> dict[str, Budget]:
+    """Every profile's Budget: ``DEFAULT_BUDGETS`` (with ``DEFAULT_CONTROL`` where the env has a
+    control task), updated by ``overrides[profile]``, so a registration states only what differs."""
+    unknown = sorted(set(overrides) - set(PROFILES))
+    if unknown:
+        raise ValueError(f"unknown profile {unknown[0]!r} in budgets; choose from {', '.join(PROFILES)}")
+    return {p: dataclasses.replace(DEFAULT_BUDGETS[p], **{**(DEFAULT_CONTROL[p] if control else {}),
+                                                          **overrides.get(p, {})})
+            for p in PROFILES}
+
+
 @dataclass(frozen=True)
 class EnvSpec:
     """A suite environment.
@@ -78,7 +109,7 @@ class EnvSpec:
         behaviour_policy: ``"module:function"``; ``function(env, seed) -> policy(obs) -> action``,
             built after each reset, may read ``env.unwrapped`` (it only collects data); for a
             parallel env ``function(env, seed, agent)``, one policy per agent.
-        profiles: profile name -> Budget.
+        profiles: profile name -> Budget (``budgets``: the defaults, updated where the env differs).
         description: one line for ``bench list``.
         min_mode_share: every mode's least share of offline behaviour-policy steps (tested).
         paper: one of the SWMPO paper's environments; the leaderboard aggregates a method over these.
@@ -88,6 +119,11 @@ class EnvSpec:
         api: ``"gymnasium"`` (a gymnasium.Env, registered with gymnasium) or ``"parallel"`` (a
             PettingZoo ParallelEnv, built from its entry point; its data holds one episode per
             agent per env episode, ``extra["agent"]`` the agent's index).
+        dynamics_dims: the observation dims whose change carries the dynamics (what ``obs_dims:
+            dynamics`` resolves to; None: the env names none). The env's own ``dynamics_dims``,
+            stated here so nothing builds an env to read it (``tests/test_envs.py`` checks they agree).
+        known_limits: an env contract in ``ENV_CONTRACTS`` that the env is measured not to meet ->
+            the measured reason (``tests/test_envs.py`` marks that check an expected failure).
     """
 
     id: str
@@ -97,16 +133,22 @@ class EnvSpec:
     offline_variants: dict[str, dict[str, Any]]
     active_variant: tuple[str, dict[str, Any]]
     behaviour_policy: str
-    profiles: dict[str, Budget]
+    profiles: dict[str, Budget] = field(default_factory=budgets)
     description: str = ""
     min_mode_share: float = 0.05
     paper: bool = False
     observational_modes: bool = False
     api: str = "gymnasium"
+    dynamics_dims: tuple[int, ...] | None = None
+    known_limits: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.api not in ENV_APIS:
             raise ValueError(f"env {self.id!r}: unknown api {self.api!r}; choose from {', '.join(ENV_APIS)}")
+        unknown = sorted(set(self.known_limits) - set(ENV_CONTRACTS))
+        if unknown:
+            raise ValueError(f"env {self.id!r}: unknown contract {unknown[0]!r} in known_limits; "
+                             f"choose from {', '.join(ENV_CONTRACTS)}")
 
     @property
     def multi_agent(self) -> bool:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import gymnasium
 
 from bench.registry import Registry
-from bench.specs import Budget, EnvSpec
+from bench.specs import EnvSpec, budgets
 
 ENVS: Registry[EnvSpec] = Registry("env")
 
@@ -32,14 +32,9 @@ register(
         offline_variants={"layout-0": {"layout_seed": 0}, "layout-1": {"layout_seed": 1}},
         active_variant=("active-100", {"layout_seed": 100}),
         behaviour_policy="envs.toy_switching:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=4, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=300,
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=600,
-                            rl_steps=5000, eval_every=500, eval_episodes=5),
-            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=20, episode_steps=200, n_seeds=10, fit_time_limit_s=3600,
-                            rl_steps=20000, eval_every=1000, eval_episodes=10, rl_seeds=64),
-        },
+        profiles=budgets(control=True, smoke={"offline_episodes": 4},
+                         quick={"rl_steps": 5000, "eval_every": 500},
+                         paper={"test_episodes": 20, "rl_steps": 20000, "eval_every": 1000}),
         description="two-mode region-switching linear system (smoke tests)",
     )
 )
@@ -54,16 +49,12 @@ register(
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
         active_variant=("active-1000", {"layout_seed": 1000}),
         behaviour_policy="envs.pointmass:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2, fit_time_limit_s=300,
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            # quick control: 20,000 real steps, where the paper already shows SAC's gap (issue 28), 10 seeds
-            "quick": Budget(offline_episodes=20, active_episodes=3, test_episodes=10, episode_steps=200, n_seeds=5, fit_time_limit_s=900,
-                            rl_steps=20000, eval_every=1000, eval_episodes=10, rl_seeds=10),
-            "paper": Budget(offline_episodes=200, active_episodes=5, test_episodes=50, episode_steps=200, n_seeds=10, fit_time_limit_s=3600,
-                            rl_steps=75000, eval_every=5000, eval_episodes=10, rl_seeds=64),
-        },
+        # quick control: 20,000 real steps, where the paper already shows SAC's gap (issue 28), 10 seeds
+        profiles=budgets(control=True,
+                         quick={"fit_time_limit_s": 900, "rl_steps": 20000, "eval_episodes": 10, "rl_seeds": 10},
+                         paper={"offline_episodes": 200, "rl_steps": 75000}),
         description="2-D point mass on land, water (drag + current) and ice (low friction)",
+        dynamics_dims=(2, 3),
     )
 )
 
@@ -77,20 +68,14 @@ register(
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(8)},
         active_variant=("active-100", {"layout_seed": 100, "surfaces": ("asphalt", "gravel", "ice")}),
         behaviour_policy="envs.lidar_racing:behaviour_policy",
-        profiles={
-            # rslds's smoke fit takes ~190 s alone here and ran past 300 s beside the rest of the
-            # suite on 2 cores; the limit guards against hangs, not against a loaded machine.
-            "smoke": Budget(offline_episodes=2, active_episodes=2, test_episodes=3, episode_steps=100,
-                            n_seeds=2, fit_time_limit_s=600,
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=200,
-                            n_seeds=5, fit_time_limit_s=900,
-                            rl_steps=12000, eval_every=1000, eval_episodes=5, rl_seeds=10),  # issue 28: 10 control seeds
-            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=400,
-                            n_seeds=10, fit_time_limit_s=3600,
-                            rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
-        },
+        # smoke: rslds's fit takes ~190 s alone here and ran past 300 s beside the rest of the suite
+        # on 2 cores; the limit guards against hangs, not against a loaded machine.
+        profiles=budgets(control=True, smoke={"offline_episodes": 2, "fit_time_limit_s": 600},
+                         quick={"offline_episodes": 10, "fit_time_limit_s": 900,
+                                "rl_seeds": 10},  # issue 28: 10 control seeds
+                         paper={"episode_steps": 400}),
         description="kinematic car with a 16-ray LiDAR on a walled track; surfaces asphalt, gravel, ice, mud",
+        dynamics_dims=(16, 17),  # speed and yaw rate
     )
 )
 
@@ -104,17 +89,9 @@ register(
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
         active_variant=("active-100", {"layout_seed": 100}),
         behaviour_policy="envs.salamander:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=300,
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=600, n_seeds=5,
-                            fit_time_limit_s=600,
-                            rl_steps=12000, eval_every=2000, eval_episodes=3),
-            "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=1000, n_seeds=10,
-                            fit_time_limit_s=3600,
-                            rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
-        },
+        profiles=budgets(control=True, smoke={"offline_episodes": 2, "active_episodes": 1, "test_episodes": 2},
+                         quick={"offline_episodes": 10, "episode_steps": 600, "eval_every": 2000, "eval_episodes": 3},
+                         paper={"offline_episodes": 50, "test_episodes": 20, "episode_steps": 1000}),
         description="MuJoCo amphibious salamander robot walking on land and swimming in pools",
     )
 )
@@ -134,20 +111,14 @@ register(
         },
         active_variant=("active-pit-100", {"layout_seed": 100, "start_mix": (0.1, 0.25, 0.25, 0.4)}),
         behaviour_policy="envs.bipedal_hardcore:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=2, test_episodes=3, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=600,  # as lidar-racing's: rslds under a loaded suite
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            # Walkers fall, so episodes are short (~125 steps): 60 per variant give ~22k transitions.
-            "quick": Budget(offline_episodes=60, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
-                            fit_time_limit_s=900,
-                            rl_steps=12000, eval_every=1000, eval_episodes=5),
-            "paper": Budget(offline_episodes=100, active_episodes=5, test_episodes=50, episode_steps=500, n_seeds=10,
-                            fit_time_limit_s=3600,
-                            rl_steps=200000, eval_every=10000, eval_episodes=10, rl_seeds=64),
-        },
+        # smoke's limit as lidar-racing's: rslds under a loaded suite. quick: walkers fall, so episodes
+        # are short (~125 steps): 60 per variant give ~22k transitions.
+        profiles=budgets(control=True, smoke={"fit_time_limit_s": 600},
+                         quick={"offline_episodes": 60, "episode_steps": 300, "fit_time_limit_s": 900},
+                         paper={"episode_steps": 500, "rl_steps": 200000, "eval_every": 10000}),
         description="gymnasium BipedalWalkerHardcore; mode = terrain under the hull (grass, stump, stairs, pit), "
                     "seen in the observation, not distinct in the dynamics",
+        dynamics_dims=tuple(range(14)),  # the walker's own state
         observational_modes=True,  # the card: identifiable from o (0.96), one rigid ground of one friction
         min_mode_share=0.03,  # obstacles are a few columns wide; the issue asks for >= 3% each
     )
@@ -166,15 +137,14 @@ register(
                           "fast": {"speed_low": 0.25, "speed_high": 0.5}},
         active_variant=("active-redsds", {"speed_low": 0.0, "speed_high": 0.5}),
         behaviour_policy="envs.bouncing_ball:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=300),
-            "quick": Budget(offline_episodes=60, active_episodes=5, test_episodes=30, episode_steps=100, n_seeds=5,
-                            fit_time_limit_s=600),
-            "paper": Budget(offline_episodes=1000, active_episodes=10, test_episodes=500, episode_steps=100,
-                            n_seeds=10, fit_time_limit_s=3600),
-        },
+        profiles=budgets(smoke={"active_episodes": 1, "test_episodes": 2},
+                         quick={"offline_episodes": 60, "active_episodes": 5, "test_episodes": 30, "episode_steps": 100},
+                         paper={"offline_episodes": 1000, "active_episodes": 10, "test_episodes": 500,
+                                "episode_steps": 100}),
         description="REDSDS 1-D bouncing ball between 0 and 10; mode = direction of motion; no actions",
+        # a slow ball's direction is lost in the noise (0.94 on the test's data, 0.87 with bench diagnose
+        # --profile quick): methods have to filter over several steps
+        known_limits={"single_step_identifiable": "slow balls: single transitions reach ~0.89 in expectation, not 0.9"},
     )
 )
 
@@ -188,15 +158,12 @@ register(
                           "reverse": {"transitions": ((0.1, 0.1, 0.8), (0.8, 0.1, 0.1), (0.1, 0.8, 0.1))}},
         active_variant=("active-redsds", {"transitions": ((0.1, 0.2, 0.7), (0.3, 0.5, 0.2), (0.3, 0.3, 0.4))}),
         behaviour_policy="envs.three_mode:behaviour_policy",
-        profiles={
-            "smoke": Budget(offline_episodes=3, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=300),
-            "quick": Budget(offline_episodes=40, active_episodes=5, test_episodes=20, episode_steps=200, n_seeds=5,
-                            fit_time_limit_s=600),
-            "paper": Budget(offline_episodes=1000, active_episodes=10, test_episodes=500, episode_steps=200,
-                            n_seeds=10, fit_time_limit_s=3600),
-        },
+        profiles=budgets(smoke={"active_episodes": 1, "test_episodes": 2},
+                         quick={"offline_episodes": 40, "active_episodes": 5, "test_episodes": 20},
+                         paper={"offline_episodes": 1000, "active_episodes": 10, "test_episodes": 500}),
         description="REDSDS 3-mode SLDS: 2-D latent, 1-D emission, explicit durations <= 20; no actions",
+        known_limits={"single_step_identifiable": "1-D emission of a 2-D latent: single transitions reach 0.73, not 0.9",
+                      "distinct_dynamics": "the latent is unobserved: mode-0's own one-step error is 0.79x mode-1's"},
     )
 )
 
@@ -212,17 +179,16 @@ register(
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
         active_variant=("active-1000", {"layout_seed": 1000}),
         behaviour_policy="envs.multi_pointmass:behaviour_policy",
-        profiles={
-            # rslds's smoke fit took 144 s on a loaded 2-core machine (11-D latents): as lidar-racing's.
-            "smoke": Budget(offline_episodes=1, active_episodes=1, test_episodes=1, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=600),
-            "quick": Budget(offline_episodes=10, active_episodes=2, test_episodes=5, episode_steps=200, n_seeds=5,
-                            fit_time_limit_s=900),
-            "paper": Budget(offline_episodes=100, active_episodes=3, test_episodes=25, episode_steps=200,
-                            n_seeds=10, fit_time_limit_s=3600),
-        },
+        # smoke: rslds's fit took 144 s on a loaded 2-core machine (11-D latents): as lidar-racing's.
+        profiles=budgets(smoke={"offline_episodes": 1, "active_episodes": 1, "test_episodes": 1, "fit_time_limit_s": 600},
+                         quick={"offline_episodes": 10, "active_episodes": 2, "test_episodes": 5, "fit_time_limit_s": 900},
+                         paper={"active_episodes": 3, "test_episodes": 25}),
         description="2 point masses on pointmass's land/water/ice maps; elastic collisions, wakes in water",
+        dynamics_dims=(2, 3),  # the agent's own velocity
         api="parallel",
+        # measured, and 0.96 / 0.17-0.29x with collisions off: tests/test_env_multi_pointmass.py
+        known_limits={"single_step_identifiable": "collision impulses: single transitions reach 0.87, not 0.9",
+                      "distinct_dynamics": "collision impulses: own-mode errors 0.63-0.70x the best other's"},
     )
 )
 
@@ -235,18 +201,13 @@ register(
         offline_variants={f"layout-{i}": {"layout_seed": i} for i in range(3)},
         active_variant=("active-100", {"layout_seed": 100}),
         behaviour_policy="envs.cheetah_terrain:behaviour_policy",
-        profiles={
-            # rslds's smoke fit took 135 s beside other agents' jobs on 2 cores: as lidar-racing's.
-            "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2,
-                            fit_time_limit_s=600,
-                            rl_steps=300, eval_every=100, eval_episodes=2),
-            "quick": Budget(offline_episodes=10, active_episodes=3, test_episodes=10, episode_steps=300, n_seeds=5,
-                            fit_time_limit_s=600,
-                            rl_steps=12000, eval_every=2000, eval_episodes=3, rl_seeds=10),  # issue 28: 10 control seeds
-            "paper": Budget(offline_episodes=50, active_episodes=5, test_episodes=20, episode_steps=500, n_seeds=10,
-                            fit_time_limit_s=3600,
-                            rl_steps=100000, eval_every=5000, eval_episodes=10, rl_seeds=64),
-        },
+        # smoke: rslds's fit took 135 s beside other agents' jobs on 2 cores: as lidar-racing's.
+        profiles=budgets(control=True,
+                         smoke={"offline_episodes": 2, "active_episodes": 1, "test_episodes": 2, "fit_time_limit_s": 600},
+                         quick={"offline_episodes": 10, "episode_steps": 300, "eval_every": 2000, "eval_episodes": 3,
+                                "rl_seeds": 10},  # issue 28: 10 control seeds
+                         paper={"offline_episodes": 50, "test_episodes": 20, "episode_steps": 500}),
         description="dm_control cheetah running over ground, ice (low friction) and mud (drag) patches",
+        dynamics_dims=tuple(range(8, 18)),  # the velocities
     )
 )

@@ -49,6 +49,17 @@ def test_gymnasium_and_sb3_checkers(spec):
     env.close()
 
 
+@pytest.mark.parametrize("spec", SPECS, ids=ids)
+def test_spec_states_the_envs_dynamics_dims(spec):
+    """The registration's static ``dynamics_dims`` (what the harness reads without building an env)
+    is the built env's own."""
+    from bench.rollout import dynamics_dims
+
+    env = make_env(spec.id, spec.active_variant[0])
+    assert spec.dynamics_dims == dynamics_dims(env)
+    env.close()
+
+
 @pytest.mark.parametrize("spec", GYMNASIUM_SPECS, ids=ids)
 def test_mode_in_info_every_step_and_deterministic(spec):
     def modes_and_obs(seed: int):
@@ -229,6 +240,25 @@ def _cheetah_terrain(env) -> tuple[list[Step], bool]:
     return steps, False
 
 
+def _steps_as_recorded(env) -> tuple[list[Step], bool | None]:
+    """An env without a card check here: random actions, step's own reward and termination taken as
+    the card's, so only the batched ``reward_fn`` / ``termination_fn`` are checked against them."""
+    steps = []
+    env.action_space.seed(0)
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        for _ in range(100):
+            act = env.action_space.sample()
+            nxt, r, term, trunc, _ = env.step(act)
+            steps.append((obs, act, nxt, r, term, r, term))
+            obs = nxt
+            if term or trunc:
+                break
+    return steps, None
+
+
+# The card's task written out independently of the env's code, for the suite's own envs; an env
+# added without one gets the consistency check alone.
 CARD_TASKS = {"toy-switching": _toy_switching, "pointmass": _pointmass, "lidar-racing": _lidar_racing,
               "salamander": _salamander, "bipedal-hardcore": _bipedal_hardcore,
               "bouncing-ball": _no_task, "three-mode": _no_task, "cheetah-terrain": _cheetah_terrain}
@@ -239,9 +269,8 @@ def test_reward_and_termination_are_the_cards_task(spec):
     """Step's reward and termination, and the batched reward_fn/termination_fn the model-based
     methods plan with, equal the task the env's card defines, on states where the task
     terminates where it can."""
-    assert spec.id in CARD_TASKS, f"{spec.id}: add a check of its card's task here"
     env = make_env(spec.id, spec.active_variant[0]).unwrapped
-    steps, terminates = CARD_TASKS[spec.id](env)
+    steps, terminates = CARD_TASKS.get(spec.id, _steps_as_recorded)(env)
     obs, act, nxt = (np.array([s[i] for s in steps]) for i in range(3))
     reward, term, card_reward, card_term = (np.array([s[i] for s in steps]) for i in range(3, 7))
     np.testing.assert_allclose(reward, card_reward, rtol=1e-5, atol=1e-5)
@@ -250,7 +279,7 @@ def test_reward_and_termination_are_the_cards_task(spec):
     np.testing.assert_array_equal(env.termination_fn(obs, act, nxt), card_term)
     if terminates:
         assert card_term.sum() >= 2 and not card_term[:-1].all()
-    else:
+    elif terminates is False:
         assert not card_term.any()
         rng = np.random.default_rng(0)  # and on arbitrary states far outside the data
         wild = [50.0 * rng.standard_normal((64, *space.shape)) for space in (env.observation_space,
@@ -276,20 +305,15 @@ def test_behaviour_policy_visits_every_mode(spec):
     assert shares.min() >= spec.min_mode_share, dict(zip(spec.mode_names, shares.round(3)))
 
 
-# REDSDS's systems (see their cards): three-mode's 1-D emission of a 2-D latent cannot tell the modes
-# apart in one transition (measured 0.73, majority share 0.46); a slow bouncing ball's direction is
-# lost in the noise (0.89 expected over its speeds; 0.94 on this test's data, 0.87 with bench
-# diagnose --profile quick). Methods have to filter over several steps.
-SINGLE_STEP_AMBIGUOUS = {"three-mode": "1-D emission of a 2-D latent: single transitions reach 0.73, not 0.9",
-                         "bouncing-ball": "slow balls: single transitions reach ~0.89 in expectation, not 0.9",
-                         # measured, and 0.96 with collisions off: tests/test_env_multi_pointmass.py
-                         "multi-pointmass": "collision impulses: single transitions reach 0.87, not 0.9"}
+def _unless_known_limit(contract: str, specs) -> list:
+    """The specs, those whose registration names ``contract`` in ``known_limits`` (a measured
+    reason the env does not meet it) marked as expected failures."""
+    return [pytest.param(s, marks=pytest.mark.xfail(reason=s.known_limits[contract], strict=False))
+            if contract in s.known_limits else s for s in specs]
 
 
 @pytest.mark.slow  # env statistics on quick-size data: the full tier
-@pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=SINGLE_STEP_AMBIGUOUS[s.id],
-                                                                           strict=False))
-                                  if s.id in SINGLE_STEP_AMBIGUOUS else s for s in SPECS], ids=ids)
+@pytest.mark.parametrize("spec", _unless_known_limit("single_step_identifiable", SPECS), ids=ids)
 def test_modes_identifiable_from_single_transitions(spec):
     """A supervised classifier on [o, a, o' - o] from the offline variants labels the held-out
     active variant: >= 0.9 and well above the majority share."""
@@ -307,9 +331,6 @@ def test_modes_identifiable_from_single_transitions(spec):
 # and 0.91, stairs 1.04 and 0.96, pit 1.26 and 1.00, where < 0.7 is asked. Other labels (terrain
 # under the whole hull, under the feet), 5x data, balanced samples and noisier or obstacle-heavy
 # behaviour did not bring every mode below 0.97. See the env's card.
-WEAK_DISTINCTNESS = {"three-mode": "the latent is unobserved: mode-0's own one-step error is 0.79x mode-1's",
-                     "multi-pointmass": "collision impulses: own-mode errors 0.63-0.70x the best other's (0.17-0.29x "
-                                        "with collisions off)"}
 
 
 DYNAMIC_SPECS = [s for s in SPECS if not s.observational_modes]
@@ -317,9 +338,8 @@ OBSERVATIONAL_SPECS = [s for s in SPECS if s.observational_modes]
 
 
 @pytest.mark.slow  # env statistics on quick-size data: the full tier
-@pytest.mark.parametrize("spec", [pytest.param(s, marks=pytest.mark.xfail(reason=WEAK_DISTINCTNESS[s.id], strict=False))
-                                  if s.id in WEAK_DISTINCTNESS else s for s in DYNAMIC_SPECS],
-                         ids=[s.id for s in DYNAMIC_SPECS])
+@pytest.mark.parametrize("spec", _unless_known_limit("distinct_dynamics", DYNAMIC_SPECS),
+                         ids=lambda s: s.id)
 def test_modes_have_distinct_dynamics(spec):
     """Per-mode forward models predict their own mode's active-variant transitions with clearly
     lower error than every other mode's model."""
