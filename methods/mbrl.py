@@ -74,6 +74,7 @@ from torch import nn
 from bench.episode import Episode, ModeDataset, stack_transitions
 from methods.model_based import LOOP_DEFAULTS, ModelBasedSAC
 from methods.sac import SAC_DEFAULTS
+from methods.stacked import stacked_forward
 
 _MIN_STD = 1e-6
 _IMPROVEMENT = 0.01  # relative hold-out gain that counts as an improvement (MBPO, mbrl-lib)
@@ -108,12 +109,8 @@ class GaussianEnsemble(nn.Module):
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(E, B, n_in) -> mean, log-variance (E, B, n_out)."""
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = nn.functional.silu(x)
-        return self._bound(x, self.max_logvar, self.min_logvar)
+        return self._bound(stacked_forward(self.weights, self.biases, x, nn.functional.silu),
+                           self.max_logvar, self.min_logvar)
 
     def member(self, k: int, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Member ``k`` alone: (B, n_in) -> mean, log-variance (B, n_out)."""
@@ -331,9 +328,12 @@ class MBRL(ModelBasedSAC):
         sac_trainer: str = SAC_DEFAULTS["sac_trainer"],
         seed: int = 0,
     ):
-        super().__init__(model_update_every, rollout_batch_size, rollout_horizon, model_buffer_size, real_ratio,
-                         sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width, sac_learning_starts,
-                         sac_ent_coef, gradient_steps, sac_trainer, seed)
+        super().__init__(
+            model_update_every=model_update_every, rollout_batch_size=rollout_batch_size,
+            rollout_horizon=rollout_horizon, model_buffer_size=model_buffer_size, real_ratio=real_ratio,
+            sac_learning_rate=sac_learning_rate, sac_batch_size=sac_batch_size, sac_gamma=sac_gamma, sac_tau=sac_tau,
+            sac_net_width=sac_net_width, sac_learning_starts=sac_learning_starts, sac_ent_coef=sac_ent_coef,
+            gradient_steps=gradient_steps, sac_trainer=sac_trainer, seed=seed)
         self.ensemble_size = ensemble_size
         self.n_elites = n_elites
         self.model_width = model_width

@@ -242,8 +242,10 @@ class ModelBasedSAC(SACAgent):
         self.rollout_horizon = rollout_horizon
         self.model_buffer_size = model_buffer_size
         self.real_ratio = real_ratio
-        SACAgent.__init__(self, sac_learning_rate, sac_batch_size, sac_gamma, sac_tau, sac_net_width,
-                          sac_learning_starts, sac_ent_coef, gradient_steps, sac_trainer, seed)
+        SACAgent.__init__(self, sac_learning_rate=sac_learning_rate, sac_batch_size=sac_batch_size,
+                          sac_gamma=sac_gamma, sac_tau=sac_tau, sac_net_width=sac_net_width,
+                          sac_learning_starts=sac_learning_starts, sac_ent_coef=sac_ent_coef,
+                          gradient_steps=gradient_steps, sac_trainer=sac_trainer, seed=seed)
 
     # --- hooks --------------------------------------------------------------------------------
     def _init_world_model(self, dataset: ModeDataset | None, env: gym.Env) -> WorldModel:

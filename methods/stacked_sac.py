@@ -25,6 +25,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from methods.stacked import stacked_forward
+
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SB3's clipping of the actor's log-std
 _TANH_EPS = 1e-6  # SB3's TanhBijector epsilon in log(1 - tanh(u)^2 + eps)
 
@@ -51,12 +53,7 @@ class StackedMLP(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """(n, B, n_in) -> (n, B, n_out)."""
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = torch.relu(x)
-        return x
+        return stacked_forward(self.weights, self.biases, x)
 
     def member(self, i: int, x: torch.Tensor) -> torch.Tensor:
         """Member ``i`` alone on (B, n_in) inputs: one seed's policy at evaluation time."""

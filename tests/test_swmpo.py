@@ -13,15 +13,17 @@ from sklearn.tree import DecisionTreeClassifier
 from bench.episode import Episode, ModeDataset
 from bench.metrics import apply_mapping, match_labels
 from bench.rollout import rollout
-from methods.swmpo import SWMPO, format_fsm, to_dot
-from methods.swmpo.decoding import chain_nll
+from methods.swmpo import SWMPO, format_fsm, pipeline, to_dot
+from methods.swmpo.budget import train_steps
+from methods.swmpo.decoding import StickyChain, chain_nll
 from methods.swmpo.features import Scaler, Standardiser, Transitions
 from methods.swmpo.fsm import FSM
-from methods.swmpo.method import Structure
+from methods.swmpo.method import FITTED
 from methods.swmpo.mode_inference import encoder_inputs, soft_modes, train_mode_inference
-from methods.swmpo.partition import kmeans_modes
-from methods.swmpo.primitives import StackedMLP
+from methods.swmpo.partition import kmeans_modes, transition_labels
+from methods.swmpo.primitives import Primitives, StackedMLP
 from methods.swmpo.pruning import default_eps, prune_labels, segments
+from methods.swmpo.restarts import by_chain_likelihood
 from methods.swmpo.synthesis import fit_predicates
 from methods.swmpo.trees import constant_tree, tree_to_dict
 
@@ -70,6 +72,25 @@ def test_eq1_lowers_error_and_kmeans_on_z_recovers_toy_modes(toy_offline):
     labels, _ = kmeans_modes(soft_modes(res.model, enc)[pairs], 2, seed=0)
     true = np.concatenate([e.transition_modes for e in toy_offline])
     assert matched_accuracy(true[pairs + 1], labels) >= 0.9  # z from transition t-1 labels t
+
+
+def test_transition_labels_give_each_first_transition_its_successors_label():
+    """Eq. 1's point of transition t is z of t - 1, so an episode's first transition has none and
+    takes its successor's label; a residual point per transition labels every one as it is."""
+    starts = np.array([0, 3, 4, 7])  # episodes of 3, 1 and 3 transitions
+    pairs = Transitions.of([_episode_of_length(n) for n in (3, 1, 3)]).consecutive_pairs()
+    assert pairs.tolist() == [0, 1, 4, 5]
+    got = transition_labels(np.array([1, 2, 3, 4]), pairs + 1, starts)
+    assert got.tolist() == [1, 1, 2, 0, 3, 3, 4]  # the one-transition episode has no point and no successor
+    assert transition_labels(np.arange(7)[::-1], np.arange(7), starts).tolist() == [6, 5, 4, 3, 2, 1, 0]
+
+
+def test_the_stage_registries_are_the_hyperparameters_choices():
+    constraints = SWMPO.param_constraints
+    for key, registry in (("partition_input", pipeline.PARTITION_INPUTS), ("refine_assign", pipeline.REFINE_ASSIGN),
+                          ("restart_select", pipeline.RESTART_SELECT), ("synthesis_data", pipeline.SYNTHESIS_DATA)):
+        assert set(registry) == constraints[key], key
+        assert next(iter(registry)) == SWMPO.paper_values[key], key  # the paper's entry first
 
 
 def test_pruning_removes_a_one_step_switch_and_keeps_a_long_segment():
@@ -175,8 +196,7 @@ def test_fit_identifies_toy_modes_and_run_info(fitted, toy_test):
     assert "0 -> 1" in SWMPO.describe_run(info)
 
 
-FITTED_ATTRIBUTES = ("n_modes_", "eps_", "present_", "primitives_", "standardiser_", "state_variances_",
-                     "switch_rate_", "fsm_", "error_matrix_")
+FITTED_ATTRIBUTES = (*FITTED, "primitives_", "standardiser_", "fsm_")
 
 
 def _as_comparable(value):
@@ -189,6 +209,8 @@ def _as_comparable(value):
         return value.to_dict()
     if isinstance(value, np.ndarray):
         return (value.dtype.kind, value.shape, np.nan_to_num(value, nan=-1.0).tolist())
+    if isinstance(value, dict):
+        return {k: _as_comparable(v) for k, v in value.items()}
     return value
 
 
@@ -197,6 +219,7 @@ def test_save_load_round_trip(fitted, toy_test, tmp_path):
     fitted.save(path)
     loaded = SWMPO.load(path)
     assert loaded.get_params() == fitted.get_params()
+    assert {name for name in vars(fitted) if name.endswith("_")} == set(FITTED_ATTRIBUTES)  # every one saved
     for name in FITTED_ATTRIBUTES:
         assert _as_comparable(getattr(loaded, name)) == _as_comparable(getattr(fitted, name)), name
     assert type(loaded.n_modes_) is int and type(loaded.eps_) is float and type(loaded.switch_rate_) is float
@@ -376,20 +399,20 @@ def test_chain_nll_prefers_a_persistent_partition_to_a_finer_phase_split():
     medium = np.where(mode[:, None] == np.arange(2), 0.09, 0.5) * rng.uniform(0.9, 1.1, (120, 2))
     gait = np.where(phase[:, None] == np.arange(2), 0.08, 0.3) * rng.uniform(0.9, 1.1, (120, 2))
     off = Transitions.of([_episode_of_length(120)])
+    chain = StickyChain(None, 0.5, 10)  # SWMPO's defaults, 10 error dims
 
     def restart(errors, labels):
-        return Structure(None, 2, None, labels, labels, None, errors)
+        return Primitives(labels, None, errors, {})
 
     by_medium, by_phase = restart(medium, mode), restart(gait, phase)
     assert by_phase.mean_best_error < by_medium.mean_best_error
-    model = SWMPO(restart_select="likelihood")
-    assert model._chain_score(by_medium, off, 10) < model._chain_score(by_phase, off, 10)
+    assert by_chain_likelihood(by_medium, off, chain) < by_chain_likelihood(by_phase, off, chain)
     # By hand: one episode, 2 states, 119 pairs with 1 switch at the estimated rate 1 / 119.
     v = np.array([np.median(medium[mode == m, m]) for m in range(2)])
     emission = -0.5 * 10 * 0.5 * (medium[np.arange(120), mode] / v[mode] + np.log(v[mode]))
     p = 1 / 119
     expected = -(emission.sum() + np.log(p) + 118 * np.log1p(-p)) / 120
-    assert model._chain_score(by_medium, off, 10) == pytest.approx(expected)
+    assert by_chain_likelihood(by_medium, off, chain) == pytest.approx(expected)
     one_state = -0.5 * 10 * 0.5 * (medium[:, 0] / v[0] + np.log(v[0]))  # no switch cost with one state
     assert chain_nll([medium], [np.zeros(120, np.int64)], 1, v, p, 10, 0.5) == pytest.approx(-one_state.mean())
 
@@ -397,11 +420,11 @@ def test_chain_nll_prefers_a_persistent_partition_to_a_finer_phase_split():
 def test_restart_select_keeps_the_restart_of_lowest_score(toy_dataset, monkeypatch):
     scored: list = []
 
-    def score(self, run, off, n_dims):  # the second restart scores lower
-        scored.append(run)
+    def score(primitives, off, chain):  # the second restart scores lower
+        scored.append(primitives)
         return [2.0, 1.0][len(scored) - 1]
 
-    monkeypatch.setattr(SWMPO, "_chain_score", score)
+    monkeypatch.setitem(pipeline.RESTART_SELECT, "likelihood", score)
     model = SWMPO(seed=0, restart_select="likelihood", **{**TINY, "n_restarts": 2}).fit(toy_dataset)
     info = model.run_info()
     assert info["restart_kept"] == 1 and info["restart_scores"] == [2.0, 1.0] and len(scored) == 2
@@ -424,14 +447,14 @@ def test_refine_assign_rules():
     errors[:50, 0] = rng.uniform(0.005, 0.015, 50)  # primitive 0: precise
     errors[50:, 1] = rng.uniform(0.5, 1.5, 50)  # primitive 1: noisy
     errors[75] = [0.5, 0.8]  # a noisy-mode transition closer to the precise primitive
-    off = Transitions.of([_episode_of_length(100)])
-    assign = {rule: SWMPO(refine_assign=rule)._assign(errors, labels, 2, off, 1) for rule in
+    off, chain = Transitions.of([_episode_of_length(100)]), StickyChain(None, 0.5, 1)
+    assign = {rule: pipeline.REFINE_ASSIGN[rule](errors, labels, 2, off, chain) for rule in
               ("error", "likelihood", "viterbi")}
     assert assign["error"][75] == 0 and assign["likelihood"][75] == 1
     blip = errors.copy()
     blip[25] = [0.4, 0.45]  # within primitive 0's stretch; alone the likelihood prefers 1
-    assert SWMPO(refine_assign="likelihood")._assign(blip, labels, 2, off, 1)[25] == 1
-    assert SWMPO(refine_assign="viterbi")._assign(blip, labels, 2, off, 1)[25] == 0
+    assert pipeline.REFINE_ASSIGN["likelihood"](blip, labels, 2, off, chain)[25] == 1
+    assert pipeline.REFINE_ASSIGN["viterbi"](blip, labels, 2, off, chain)[25] == 0
     assert np.array_equal(assign["viterbi"], labels)
 
 
@@ -446,12 +469,13 @@ def test_a_given_switch_rate_makes_the_viterbi_refinement_keep_long_segments():
     errors[mode == 0, 0] -= 0.3  # primitive 0 explains the first mode a little better
     errors[mode == 1, 1] -= 0.3
     off = Transitions.of([_episode_of_length(120)])
-    estimated = SWMPO(refine_assign="viterbi")._assign(errors, phase, 2, off, 20)
-    fixed = SWMPO(refine_assign="viterbi", switch_rate=1e-3)._assign(errors, phase, 2, off, 20)
+    viterbi = pipeline.REFINE_ASSIGN["viterbi"]
+    estimated = viterbi(errors, phase, 2, off, StickyChain(None, 0.5, 20))
+    fixed = viterbi(errors, phase, 2, off, StickyChain(1e-3, 0.5, 20))
     assert np.sum(estimated[1:] != estimated[:-1]) > 10
     assert np.sum(fixed[1:] != fixed[:-1]) == 1 and np.mean(fixed == mode) > 0.95
-    assert SWMPO(switch_rate=0.02)._switch_rate([phase]) == 0.02
-    assert SWMPO()._switch_rate([phase]) == pytest.approx(39 / 119)
+    assert StickyChain(0.02, 0.5, 20).rate([phase]) == 0.02
+    assert StickyChain(None, 0.5, 20).rate([phase]) == pytest.approx(39 / 119)
 
 
 def test_synthesis_on_all_data_keeps_a_mode_the_active_budget_never_visits(toy_dataset, toy_offline, toy_test):
@@ -535,7 +559,7 @@ def test_residual_partition_input_clusters_each_transitions_own_residual_feature
     std = model.standardiser_
     x, y = std.inputs(off.obs, off.act), std.target(off.obs, off.nxt)
     feats = residual_features(x, y, std.error_dims, off.starts, 21, model.primitive_width, model.primitive_depth,
-                              model._steps(model.primitive_epochs, len(off), 1), model.batch_size, model.lr, 0)
+                              train_steps(model, model.primitive_epochs, len(off)), model.batch_size, model.lr, 0)
     np.testing.assert_array_equal(model.stage_labels_["offline"]["kmeans"], kmeans_modes(feats, 2, 0)[0])
 
 

@@ -26,11 +26,28 @@ PointMass 0.9954): toy-switching viterbi 1.0000 (temperature 1: 0.9993), segment
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from methods.swmpo.synthesis import active_labels, mask_errors
 
 DECODERS = ("viterbi", "segment", "track")
+
+
+@dataclass(frozen=True)
+class StickyChain:
+    """The chain ``"viterbi"`` reads, as the fit's viterbi refinement and likelihood restart
+    selection read it too: ``switch_rate`` given (None: each labelling's own, ``switch_rate``),
+    the emission ``temperature``, and the ``n_dims`` each error is the mean over."""
+
+    switch_rate: float | None
+    temperature: float
+    n_dims: int
+
+    def rate(self, labels: list[np.ndarray]) -> float:
+        """The switch probability: the given one, else that of the labelled episodes."""
+        return float(self.switch_rate) if self.switch_rate is not None else switch_rate(labels)
 
 
 def switch_counts(labels: list[np.ndarray]) -> tuple[int, int]:

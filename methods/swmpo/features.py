@@ -1,5 +1,8 @@
 """Standardisation shared by every SWMPO stage (per-transition arrays: ``bench.episode.Transitions``).
 
+``OfflineData`` is the pipeline's first stage: the offline transitions standardised once, as every
+later stage reads them.
+
 All networks see standardised inputs ``[(o - mu_o) / sd_o, (a - mu_a) / sd_a]`` and predict the
 standardised observation change ``(o' - o - mu_d) / sd_d``; the statistics come from the offline
 transitions. Prediction errors are mean squared errors in these standardised units, so every
@@ -15,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from bench.episode import Transitions
+from bench.episode import Episode, Transitions
+from methods.swmpo.history import embedded_error_dims, embedded_input_dims
 
 _MIN_STD = 1e-6  # constant dimensions (e.g. a wall-clamped coordinate) must not divide by zero
 
@@ -99,4 +103,43 @@ class Standardiser:
                    None if dims is None else tuple(dims), None if err is None else tuple(err))
 
 
-__all__ = ["Scaler", "Standardiser", "Transitions"]
+@dataclass
+class OfflineData:
+    """The offline transitions as every stage reads them.
+
+    Attributes:
+        transitions: the raw transitions with their episode boundaries.
+        std: the standardiser fitted on them.
+        x: (N, n_in) float32 network inputs ``std.inputs``.
+        y: (N, obs_dim) float32 standardised observation changes ``std.target``.
+        y_id: the ``error_dims`` columns of ``y``: what identifies the mode (Eq. 1's input and
+            target, and the errors that label, prune, select restarts and decode).
+    """
+
+    transitions: Transitions
+    std: Standardiser
+    x: np.ndarray
+    y: np.ndarray
+    y_id: np.ndarray
+
+    @classmethod
+    def of(cls, episodes: Sequence[Episode], obs_dims: Sequence[int] | None, error_dims: Sequence[int] | None,
+           history: int) -> OfflineData:
+        """``episodes`` already delay-embedded by ``history`` (``history`` module); ``obs_dims`` and
+        ``error_dims`` index the raw observation."""
+        tr = Transitions.of(episodes)
+        raw_dim = tr.obs.shape[1] // history
+        std = Standardiser.fit(tr.obs, tr.act, tr.nxt, embedded_input_dims(obs_dims, raw_dim, history),
+                               embedded_error_dims(error_dims, raw_dim, history))
+        y = std.target(tr.obs, tr.nxt)
+        return cls(tr, std, std.inputs(tr.obs, tr.act), y, std.error_part(y))
+
+    def __len__(self) -> int:
+        return len(self.transitions)
+
+    @property
+    def n_error_dims(self) -> int:
+        return self.y_id.shape[1]
+
+
+__all__ = ["OfflineData", "Scaler", "Standardiser", "Transitions"]

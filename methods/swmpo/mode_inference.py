@@ -24,15 +24,26 @@ true modes on only 89% of transitions. The affine form cannot do that, so z has 
 
 Budget: training runs a given number of Adam steps on random minibatches of consecutive
 transition pairs (``SWMPO`` derives it from epochs, clipped, so its cost stays bounded).
+
+``eq1_points`` is the stage as the pipeline runs it: z of transition t - 1 is the point that labels
+transition t (the paper's ``m(o_{t-1}, a_{t-1}, o_t) = m_t``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from torch import nn
+
+from methods.swmpo.budget import train_steps
+from methods.swmpo.partition import PartitionInput
+
+if TYPE_CHECKING:
+    from methods.swmpo.features import OfflineData
+    from methods.swmpo.method import SWMPO
 
 
 def mlp(n_in: int, n_out: int, width: int, depth: int) -> nn.Sequential:
@@ -185,3 +196,17 @@ def soft_modes(model: SoftModeModel, enc_in: np.ndarray, chunk: int = 65536) -> 
     enc = torch.as_tensor(enc_in, dtype=torch.float32)
     parts = [model.encode(enc[i : i + chunk])[0] for i in range(0, len(enc), chunk)]
     return torch.cat(parts).double().numpy()
+
+
+def eq1_points(hp: SWMPO, data: OfflineData, seed: int) -> PartitionInput:
+    """Stage 1 (the paper's): train Eq. 1 on the offline transition pairs; z of transition t - 1 is
+    the point of transition t."""
+    std, tr = data.std, data.transitions
+    enc = window_mean(encoder_inputs(std.obs_inputs(tr.obs), std.act.transform(tr.act), data.y_id), tr.starts,
+                      int(hp.eq1_window))
+    pairs = tr.consecutive_pairs()
+    steps = train_steps(hp, hp.eq1_epochs, len(pairs))
+    eq1 = train_mode_inference(enc, data.x, data.y_id, pairs, z_dim=hp.z_dim, width=hp.eq1_width,
+                               depth=hp.eq1_depth, beta=hp.beta, predictor=hp.eq1_predictor, steps=steps,
+                               batch_size=hp.batch_size, lr=hp.lr, seed=seed)
+    return PartitionInput(soft_modes(eq1.model, enc)[pairs], pairs + 1, eq1, steps)

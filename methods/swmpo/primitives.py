@@ -8,15 +8,27 @@ exactly M independent trainings run in lockstep. Evaluation comes in three shape
 ``forward_all`` (every primitive on every transition, for error matrices and labelling),
 ``forward_stacked`` (training) and ``forward_grouped`` (each row through its own mode's network;
 the FSM's step), which sorts rows by mode so the total work equals one monolithic MLP's.
+
+``train_on_partition`` is the stage as the pipeline runs it: fresh primitives on a partition and
+their errors on every offline transition (``Primitives``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from torch import nn
+
+from methods.stacked import stacked_forward
+from methods.swmpo.budget import train_steps
+
+if TYPE_CHECKING:
+    from methods.swmpo.features import OfflineData
+    from methods.swmpo.method import SWMPO
 
 
 class StackedMLP(nn.Module):
@@ -35,12 +47,7 @@ class StackedMLP(nn.Module):
 
     def forward_stacked(self, x: torch.Tensor) -> torch.Tensor:
         """(M, B, n_in) -> (M, B, n_out): row block m through primitive m."""
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = torch.relu(x)
-        return x
+        return stacked_forward(self.weights, self.biases, x)
 
     def forward_all(self, x: torch.Tensor) -> torch.Tensor:
         """(N, n_in) -> (M, N, n_out): every primitive on every row."""
@@ -137,3 +144,43 @@ def error_matrix(errors: np.ndarray, labels: np.ndarray, n_modes: int) -> np.nda
         if rows.any():
             out[i] = errors[rows].mean(axis=0)
     return out
+
+
+@dataclass
+class Primitives:
+    """Stage 3's result: primitives and the labels they were trained on.
+
+    Attributes:
+        labels: (N,) the mode of each offline transition they were (last) trained on.
+        net: the stacked primitives.
+        errors: (N, k) the error of every primitive on every offline transition.
+        train_steps: Adam steps by phase (``"primitives"``: a fit on a partition;
+            ``"refine_per_round"``: a hard-EM round, ``refinement`` module).
+    """
+
+    labels: np.ndarray
+    net: StackedMLP
+    errors: np.ndarray
+    train_steps: dict[str, int]
+
+    @property
+    def k(self) -> int:
+        return self.errors.shape[1]
+
+    @property
+    def present(self) -> np.ndarray:
+        """(k,) bool: the modes some transition is labelled with."""
+        return np.bincount(self.labels, minlength=self.k) > 0
+
+    @property
+    def mean_best_error(self) -> float:
+        return float(self.errors.min(axis=1).mean())
+
+
+def train_on_partition(hp: SWMPO, data: OfflineData, labels: np.ndarray, k: int, seed: int) -> Primitives:
+    """Fresh primitives trained on the (N,) ``labels`` for ``primitive_epochs``."""
+    steps = train_steps(hp, hp.primitive_epochs, len(data), k)
+    net = train_primitives(data.x, data.y, labels, k, hp.primitive_width, hp.primitive_depth, steps,
+                           hp.batch_size, hp.lr, seed)
+    return Primitives(labels, net, transition_errors(net, data.x, data.y, dims=data.std.error_dims),
+                      {"primitives": steps})

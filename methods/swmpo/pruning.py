@@ -20,11 +20,28 @@ choice, sqrt(min_ij E[i,j] / E[i,i]) - 1 on the mean error matrix, gave eps = 32
 toy-switching and 6.9 on PointMass, where pruning then merged true segments (active-variant
 labelling accuracy 0.88 and 0.86 against 0.99 and 0.98 at eps ~ 1); the means are dominated by
 strongly excited transitions, while pruning has to respect the weakly excited ones.
+
+``prune_partition`` is the stage as the pipeline runs it, on the kept restart's refined labels.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from bench.episode import Transitions
+    from methods.swmpo.primitives import Primitives
+
+
+@dataclass
+class Pruned:
+    """Stage 4: the tolerance and the (N,) pruned offline labels."""
+
+    eps: float
+    labels: np.ndarray
 
 
 def segments(labels: np.ndarray) -> list[tuple[int, int, int]]:
@@ -88,3 +105,14 @@ def default_eps(errors: np.ndarray, quantile: float = 0.05) -> float:
     best_two = np.sort(e, axis=1)[:, :2]
     rho = best_two[:, 1] / np.maximum(best_two[:, 0], 1e-12)
     return float(max(np.sqrt(np.quantile(rho, quantile)) - 1.0, 0.0))
+
+
+def prune_partition(primitives: Primitives, tr: Transitions, eps: float | None, quantile: float,
+                    max_len: int | None) -> Pruned:
+    """Prune each offline episode's labels with ``eps`` (None: ``default_eps`` of the present
+    primitives' errors at ``quantile``)."""
+    errors = primitives.errors
+    eps = float(eps) if eps is not None else default_eps(errors[:, primitives.present], quantile)
+    labels = np.concatenate([prune_labels(lab, err, eps, max_len)
+                             for lab, err in zip(tr.split(primitives.labels), tr.split(errors), strict=True)])
+    return Pruned(eps, labels)

@@ -14,16 +14,26 @@ fits it; a medium that changes the outcome of the same input does.
 ``repartition_features`` (``repartition_rounds``; choice, not in the paper) reads the same window
 over the primitives' log errors once primitives exist: k-means on it re-partitions the transitions
 by which primitive explains their neighbourhood best, and the primitives are trained afresh on that.
+
+``residual_points`` and ``repartition`` are these two as the pipeline runs them.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 from sklearn.decomposition import PCA
 
+from methods.swmpo.budget import train_steps
 from methods.swmpo.mode_inference import window_mean
-from methods.swmpo.primitives import train_primitives
+from methods.swmpo.partition import PartitionInput, kmeans_modes
+from methods.swmpo.primitives import Primitives, train_on_partition, train_primitives
+
+if TYPE_CHECKING:
+    from methods.swmpo.features import OfflineData
+    from methods.swmpo.method import SWMPO
 
 RESIDUAL_COMPONENTS = 8  # principal components kept: enough for every env's error dims here
 
@@ -50,3 +60,23 @@ def repartition_features(errors: np.ndarray, starts: np.ndarray, window: int) ->
     only how the primitives compare counts, not how hard the neighbourhood is to predict)."""
     feats = window_mean(np.log(errors + 1e-12), starts, window, centred=True)
     return feats - feats.mean(axis=1, keepdims=True)
+
+
+def residual_points(hp: SWMPO, data: OfflineData, seed: int) -> PartitionInput:
+    """Stage 1 with ``partition_input="residual"``: every offline transition's windowed residual
+    features are its own point; no Eq. 1 is trained."""
+    tr = data.transitions
+    points = residual_features(data.x, data.y, data.std.error_dims, tr.starts, int(hp.residual_window),
+                               hp.primitive_width, hp.primitive_depth, train_steps(hp, hp.primitive_epochs, len(tr)),
+                               hp.batch_size, hp.lr, seed)
+    return PartitionInput(points, np.arange(len(tr)), eq1=None, eq1_steps=0)
+
+
+def repartition(hp: SWMPO, data: OfflineData, primitives: Primitives, seed: int) -> Primitives:
+    """``repartition_rounds`` times: k-means on the primitives' windowed log errors gives a new
+    partition, and primitives are trained afresh on it (0 rounds: ``primitives`` unchanged)."""
+    for _ in range(hp.repartition_rounds):
+        feats = repartition_features(primitives.errors, data.transitions.starts, int(hp.residual_window))
+        labels, _ = kmeans_modes(feats, primitives.k, seed)
+        primitives = train_on_partition(hp, data, labels, primitives.k, seed)
+    return primitives

@@ -25,17 +25,32 @@
    1) and toy-switching at 0.999 (0.997). Those seeds lie outside the 0-4 of ``bench run``.
 3. The initial state is the state whose primitive best explains the first transition
    (``fsm.FSM.track``).
+
+``synthesise`` runs 1-2 on episodes; which episodes the fit reads is ``synthesis_data``
+(``active_episodes``, the paper's; ``all_episodes``, choice, not in the paper: the offline and
+active episodes, so every primitive the offline data supports is a state even where the small
+active budget never visits its mode).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
 from sklearn.tree import DecisionTreeClassifier
 
+from bench.episode import Episode, ModeDataset, Transitions
+from methods.swmpo.features import Standardiser
+from methods.swmpo.fsm import FSM, PrimitiveModel, predicate_features
+from methods.swmpo.primitives import StackedMLP, transition_errors
 from methods.swmpo.pruning import prune_labels
 from methods.swmpo.trees import constant_tree, tree_to_dict
+
+if TYPE_CHECKING:
+    from methods.swmpo.method import SWMPO
 
 NO_DATA = 1e12  # the error of a primitive that may not be chosen: it never wins, nor sets a minimum
 
@@ -90,3 +105,39 @@ def fit_predicates(features: Sequence[np.ndarray], labels: Sequence[np.ndarray],
         tree.fit(xs[rows], dst[rows], sample_weight=weight[rows])
         trees[int(s)] = tree_to_dict(tree, tree.classes_)
     return trees
+
+
+@dataclass
+class Synthesis:
+    """Stage 5: the FSM and the pruned best-primitive labels of the episodes it was read from."""
+
+    fsm: FSM
+    labels: list[np.ndarray]
+    n_transitions: int
+
+
+def active_episodes(dataset: ModeDataset) -> list[Episode]:
+    """``synthesis_data="active"`` (the paper's): the unlabelled active-variant budget."""
+    return list(dataset.active)
+
+
+def all_episodes(dataset: ModeDataset) -> list[Episode]:
+    """``synthesis_data="all"``: the offline episodes, then the active ones."""
+    return list(dataset.offline) + list(dataset.active)
+
+
+def synthesise(primitives: StackedMLP, standardiser: Standardiser, present: np.ndarray, eps: float,
+               episodes: Sequence[Episode], features: str, hp: SWMPO) -> Synthesis:
+    """Steps 1-2 on ``episodes`` (unlabelled): best-primitive labels among the ``present`` ones,
+    pruned with ``eps``, become the FSM's states and the targets of its predicate trees, read on
+    ``features`` (one of ``FEATURE_SETS``; the labels, and so the states, do not depend on it)."""
+    tr = Transitions.of(episodes)
+    model = PrimitiveModel(primitives, standardiser)
+    obs, act, nxt = (torch.as_tensor(a, dtype=torch.float32) for a in (tr.obs, tr.act, tr.nxt))
+    errors = transition_errors(primitives, standardiser.inputs(tr.obs, tr.act), standardiser.target(tr.obs, tr.nxt),
+                               dims=standardiser.error_dims)
+    labels = active_labels(tr.split(mask_errors(errors, present)), eps, present, hp.prune_max_len)
+    feats = predicate_features(model, features, obs, act, nxt).numpy()
+    trees = fit_predicates(tr.split(feats), labels, hp.tree_max_depth, hp.tree_min_samples_leaf,
+                           hp.counterfactual_weight, hp.seed)
+    return Synthesis(FSM(primitives, standardiser, sorted(trees), trees, features), labels, len(tr))
