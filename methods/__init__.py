@@ -70,9 +70,10 @@ register(MethodSpec("sac", "methods.sac:SACAgent", capabilities=("control",),
 register(MethodSpec("mbrl", "methods.mbrl:MBRL", capabilities=("control",),
                     added_params={"sac_trainer": "sb3"},
                     description="MBPO with a monolithic MLP-ensemble world model trained online"))
-register(MethodSpec("slds", "methods.ssm_models:SLDSModes", **SSM,
-                    description="ssm SLDS (latent dim = obs dim, actions as inputs), Laplace-EM, best-ELBO restarts"))
-register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", **SSM,
+register(MethodSpec("slds", "methods.ssm_models:SLDSModes", **SSM, added_params={"latent_dim": None},
+                    description="ssm SLDS (latent dim latent_dim, default obs dim; actions as inputs), Laplace-EM, "
+                                "best-ELBO restarts"))
+register(MethodSpec("rslds", "methods.ssm_models:RSLDSModes", **SSM, added_params={"latent_dim": None},
                     description="ssm recurrent SLDS (state-dependent switching), Laplace-EM, best-ELBO restarts"))
-register(MethodSpec("arhmm", "methods.ssm_models:ARHMMModes", **SSM,
+register(MethodSpec("arhmm", "methods.ssm_models:ARHMMModes", **SSM, added_params={"lags": 1},
                     description="ssm input-driven autoregressive HMM (sticky), EM, best-likelihood restarts"))

@@ -8,13 +8,17 @@ per transition (o_t, a_t, o_{t+1}), aligned with ``Episode.transition_modes``.
 
 - ``arhmm``: ``ssm.HMM(K, N, M, observations="ar", transitions="sticky")``, an input-driven
   autoregressive HMM fitted with EM; test episodes are decoded with Viterbi.
-- ``slds``: ``ssm.SLDS(N, K, D=N, M, emissions="gaussian")`` fitted with Laplace-EM and a
-  structured mean-field posterior. ssm 0.0.1's ``GaussianEmissions.initialize`` is a no-op that
+- ``slds``: ``ssm.SLDS(N, K, D, M, emissions="gaussian")`` fitted with Laplace-EM and a
+  structured mean-field posterior; the latent size D is ``latent_dim`` (None: D = N, the
+  observation's size). ssm 0.0.1's ``GaussianEmissions.initialize`` is a no-op that
   leaves C, F, d random, and its ARHMM initialisation then runs on a random projection of the
-  data; since D = N we start the emissions at the identity (C = I, F = 0, d = 0, a small
+  data; at D = N we start the emissions at the identity (C = I, F = 0, d = 0, a small
   variance ``emission_variance``, as the suite's observations are the nearly noiseless state),
   so the ARHMM initialisation sees the data itself (on one toy-switching seed this lifts
-  framewise accuracy from 0.56 to 0.997). A test episode gets its own
+  framewise accuracy from 0.56 to 0.997); at D < N at the D leading principal directions of the
+  training observations, at D > N at the identity on the first N latent dims (the rest start
+  unobserved, for a latent the emission hides, e.g. three-mode's 2-D rotation behind a 1-D
+  emission). A test episode gets its own
   Laplace-EM posterior (parameters fixed) and is decoded with ``most_likely_states``.
 - ``rslds``: the same with ``transitions="recurrent"`` (switch probabilities depend on x_{t-1}).
 
@@ -35,6 +39,7 @@ harness's own time limit still applies to the run as a whole.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import time
 from collections.abc import Callable, Iterator
@@ -120,6 +125,25 @@ def select_episodes(dataset: ModeDataset, max_train_steps: int | None) -> tuple[
         "subsampled": len(chosen) < len(dataset.offline),
     }
     return [*chosen, *active], summary
+
+
+def _emission_start(datas: list[np.ndarray], n: int, d: int) -> np.ndarray:
+    """The (N, D) emission matrix an SLDS starts from on the standardised training observations:
+    the identity at D = N, the D leading principal directions at D < N, the identity on the first
+    N latent dims at D > N."""
+    if d >= n:
+        return np.eye(n, d)
+    y = np.concatenate(datas)
+    _, _, vt = np.linalg.svd(y - y.mean(0), full_matrices=False)
+    return vt[:d].T.copy()
+
+
+def _least_norm_invert(em: Any, data: np.ndarray, input: np.ndarray | None = None, mask: Any = None,
+                       tag: Any = None) -> np.ndarray:
+    """ssm's ``_invert`` (x from y = C x + F u + d) with the pseudo-inverse of C, which exists for
+    any latent size; the suite's observations have no missing entries, so ``mask`` is unused."""
+    c, f, d = em.Cs[0], em.Fs[0], em.ds[0]
+    return (data - input.dot(f.T) - d).dot(np.linalg.pinv(c).T)
 
 
 class _SSMModes(ModeMethod):
@@ -210,6 +234,8 @@ class ARHMMModes(_SSMModes):
         n_restarts: EM restarts; the one of highest final log joint probability is kept.
         num_em_iters: EM iterations per restart.
         kappa: stickiness of the sticky transition prior (ssm's default is 100).
+        lags: the autoregression's order L: o_t depends on o_{t-1}..o_{t-L} (1: the first-order
+            model every record before this parameter ran).
         max_train_steps: subsampling cap on training transitions (None: all); see the module.
         max_fit_seconds: soft fit-time budget (None: none); see the module.
         seed: restart r uses ``seed * 1000 + r``.
@@ -221,6 +247,7 @@ class ARHMMModes(_SSMModes):
         "n_restarts": "[1, inf)",
         "num_em_iters": "[1, inf)",
         "kappa": "[0, inf)",
+        "lags": "[1, inf)",
         "max_train_steps": (None, "[1, inf)"),
         "max_fit_seconds": (None, "(0, inf)"),
     }
@@ -231,6 +258,7 @@ class ARHMMModes(_SSMModes):
         n_restarts: int = 3,
         num_em_iters: int = 50,
         kappa: float = 100.0,
+        lags: int = 1,
         max_train_steps: int | None = None,
         max_fit_seconds: float | None = None,
         seed: int = 0,
@@ -239,13 +267,15 @@ class ARHMMModes(_SSMModes):
         self.n_restarts = n_restarts
         self.num_em_iters = num_em_iters
         self.kappa = kappa
+        self.lags = lags
         self.max_train_steps = max_train_steps
         self.max_fit_seconds = max_fit_seconds
         self.seed = seed
 
     def _fit_one(self, datas, inputs, deadline):
         model = self.ssm_.HMM(self.n_modes_, self.obs_dim_, M=self.act_dim_, observations="ar",
-                              transitions="sticky", transition_kwargs={"kappa": float(self.kappa)})
+                              transitions="sticky", transition_kwargs={"kappa": float(self.kappa)},
+                              observation_kwargs={"lags": int(self.lags)})
         trace, stopped = _fit_in_chunks(
             self.num_em_iters, deadline,
             lambda n, first: model.fit(datas, inputs=inputs, method="em", num_em_iters=n, initialize=first))
@@ -261,10 +291,12 @@ class ARHMMModes(_SSMModes):
 
 
 class SLDSModes(_SSMModes):
-    """Switching linear dynamical system (``ssm.SLDS``, latent dim = observation dim), Laplace-EM.
+    """Switching linear dynamical system (``ssm.SLDS``), Laplace-EM.
 
     Args:
         n_modes: discrete states K (None: the dataset's true count).
+        latent_dim: the continuous latent's size D (None: the observation's size N, as every
+            record before this parameter ran); the emissions' start depends on D vs N (module doc).
         n_restarts: restarts; the one of highest final ELBO is kept.
         num_iters: Laplace-EM iterations per restart.
         init_em_iters: EM iterations of ssm's ARHMM initialisation.
@@ -282,6 +314,7 @@ class SLDSModes(_SSMModes):
     _transitions = "standard"
     param_constraints = {
         "n_modes": (None, "[1, inf)"),
+        "latent_dim": (None, "[1, inf)"),
         "n_restarts": "[1, inf)",
         "num_iters": "[1, inf)",
         "init_em_iters": "[1, inf)",
@@ -294,6 +327,7 @@ class SLDSModes(_SSMModes):
     def __init__(
         self,
         n_modes: int | None = None,
+        latent_dim: int | None = None,
         n_restarts: int = 3,
         num_iters: int = 25,
         init_em_iters: int = 25,
@@ -305,6 +339,7 @@ class SLDSModes(_SSMModes):
         seed: int = 0,
     ):
         self.n_modes = n_modes
+        self.latent_dim = latent_dim
         self.n_restarts = n_restarts
         self.num_iters = num_iters
         self.init_em_iters = init_em_iters
@@ -315,12 +350,15 @@ class SLDSModes(_SSMModes):
         self.max_fit_seconds = max_fit_seconds
         self.seed = seed
 
-    def _new_model(self):
+    def _new_model(self, datas: list[np.ndarray]):
         n = self.obs_dim_
-        model = self.ssm_.SLDS(n, self.n_modes_, n, M=self.act_dim_, emissions="gaussian",
+        d = n if self.latent_dim is None else int(self.latent_dim)
+        model = self.ssm_.SLDS(n, self.n_modes_, d, M=self.act_dim_, emissions="gaussian",
                                transitions=self._transitions)
-        em = model.emissions  # identity start: see the module docstring
-        em.Cs = np.eye(n)[None]
+        em = model.emissions  # the start of C: see the module docstring
+        em.Cs = _emission_start(datas, n, d)[None]
+        if d > n:  # ssm inverts C^T C, singular for a latent larger than the observation
+            em._invert = functools.partial(_least_norm_invert, em)
         em.Fs = np.zeros_like(em.Fs)
         em.ds = np.zeros_like(em.ds)
         em.inv_etas = np.full_like(em.inv_etas, np.log(self.emission_variance))
@@ -334,7 +372,7 @@ class SLDSModes(_SSMModes):
         return SLDSStructuredMeanFieldVariationalPosterior(model, datas, inputs=inputs)
 
     def _fit_one(self, datas, inputs, deadline):
-        model = self._new_model()
+        model = self._new_model(datas)
         with contextlib.redirect_stdout(io.StringIO()):  # ssm prints "Initializing with an ARHMM"
             model.initialize(datas, inputs=inputs, num_em_iters=self.init_em_iters)
         posterior = self._posterior(model, datas, inputs)

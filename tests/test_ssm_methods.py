@@ -148,3 +148,30 @@ def test_frozen_emissions_stay_identity(toy):
     np.testing.assert_array_equal(frozen.emissions.Cs[0], np.eye(2))
     learned = SLDSModes(n_restarts=1, num_iters=2, init_em_iters=2).fit(small).model_
     assert not np.allclose(learned.emissions.Cs[0], np.eye(2))
+
+
+def test_emission_start_is_identity_pca_or_padded():
+    from methods.ssm_models import _emission_start
+
+    rng = np.random.default_rng(0)
+    y = rng.standard_normal((500, 3)) * np.array([3.0, 1.0, 0.1])  # variance mostly along dim 0
+    np.testing.assert_array_equal(_emission_start([y], 3, 3), np.eye(3))
+    np.testing.assert_array_equal(_emission_start([y], 3, 5), np.hstack([np.eye(3), np.zeros((3, 2))]))
+    c = _emission_start([y[:200], y[200:]], 3, 1)
+    assert c.shape == (3, 1) and abs(abs(c[0, 0]) - 1.0) < 0.01  # the leading principal direction
+
+
+@pytest.mark.parametrize("d", [1, 3])
+def test_slds_latent_dim_sets_the_latent_size(toy, d):
+    dataset, test = toy
+    small = ModeDataset(offline=dataset.offline[:2], active=[], n_modes=2, env_id=ENV)
+    method = SLDSModes(latent_dim=d, n_restarts=1, num_iters=2, init_em_iters=2, posterior_iters=2).fit(small)
+    assert method.model_.D == d and method.model_.emissions.Cs.shape == (1, 2, d)
+    assert method.predict_modes(test[0]).shape == (len(test[0]),)
+
+
+def test_arhmm_lags_set_the_autoregression_order(toy):
+    dataset, test = toy
+    method = ARHMMModes(lags=2, n_restarts=1, num_em_iters=3).fit(dataset)
+    assert method.model_.observations.lags == 2
+    assert method.predict_modes(test[0]).shape == (len(test[0]),)
