@@ -16,7 +16,7 @@ def register_methods() -> None:
 
 
 def register_envs() -> None:
-    from bench.specs import Budget, EnvSpec
+    from bench.specs import EnvSpec, budgets
     from envs import register
 
     register(EnvSpec(
@@ -27,10 +27,9 @@ def register_envs() -> None:
         offline_variants={"layout-0": {"layout_seed": 0}, "layout-1": {"layout_seed": 1}},
         active_variant=("active-100", {"layout_seed": 100}),
         behaviour_policy="modebench_kmeans.corridor:behaviour_policy",
-        profiles={  # rl_steps 0: no control task
-            "smoke": Budget(offline_episodes=2, active_episodes=1, test_episodes=2, episode_steps=100, n_seeds=2),
-            "quick": Budget(offline_episodes=10, active_episodes=2, test_episodes=5, episode_steps=200, n_seeds=5),
-            "paper": Budget(offline_episodes=50, active_episodes=3, test_episodes=20, episode_steps=200, n_seeds=10),
-        },
+        # what differs from bench.specs.DEFAULT_BUDGETS; no control=True: no control task
+        profiles=budgets(smoke={"offline_episodes": 2, "active_episodes": 1, "test_episodes": 2},
+                         quick={"offline_episodes": 10, "active_episodes": 2, "test_episodes": 5},
+                         paper={"offline_episodes": 50, "active_episodes": 3, "test_episodes": 20}),
         description="example plugin: a 1-D corridor whose right part moves five times faster",
     ))
