@@ -195,9 +195,10 @@ def make_specs(methods: list[str], envs: list[str], seeds: list[int] | None, pro
             preset = preset_name(method.id, env.id, per_preset[method.id])
             for task in method_tasks:
                 params = run_params(method.id, env.id, {**layer, **per_method[method.id]}, task, preset, profile)
+                label = settings(method.id, env.id, params, task, profile)
                 n_default = env.budget(profile).default_seeds(task)
                 specs += [RunSpec(method.id, env.id, seed, profile, params,
-                                  protocol.protocol_params(env.id, profile, seed, task), task, preset)
+                                  protocol.protocol_params(env.id, profile, seed, task), task, preset, label)
                           for seed in (seeds if seeds is not None else range(n_default))]
     return specs
 
@@ -309,7 +310,7 @@ def run_block(specs: list[RunSpec | dict[str, Any]]) -> list[RunRecord]:
     label = "?"
     with captured_warnings() as caught:
         try:
-            label = settings(first.method, first.env, first.params, first.task, first.profile)
+            label = first.settings or settings(first.method, first.env, first.params, first.task, first.profile)
             _caches_beside_the_data()
             _seed_everything(first.seed)
             what = f"{first.method} {first.task} on {first.env} ({first.profile} profile)"
@@ -385,7 +386,7 @@ def make_record(spec: RunSpec, error: str | None, started_at: str | None = None,
     """The one place a spec becomes a record: ``failed`` with ``error``, else ``ok``; the spec's
     fields and the provenance (suite version, commit, packages) filled in."""
     started_at = started_at or dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
-    fields = {"metrics": {}, "wall_time_s": 0.0, "settings": "?", **fields}
+    fields = {"metrics": {}, "wall_time_s": 0.0, "settings": spec.settings or "?", **fields}
     return RunRecord(
         run_id=spec.run_id, method=spec.method, env=spec.env, seed=spec.seed, profile=spec.profile,
         status="failed" if error else "ok", error=error, params=spec.params, protocol=spec.protocol,

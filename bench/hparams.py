@@ -319,7 +319,7 @@ def settings(method_id: str, env_id: str, params: dict[str, Any], task: str = "m
     """The hyperparameters that differ from the current defaults for (method, env, task), as
     ``k=v;...``; ``default`` when none differ; ``?`` when the defaults cannot be resolved (a
     method since removed, or a hyperparameter it no longer has). Stored in the record when it
-    is made; the boards recompute it against the current configuration (``leaderboard.row_settings``)."""
+    is made (``RunSpec.settings``); the boards read it from the records (``leaderboard.settings_labels``)."""
     try:
         defaults = as_recorded(run_params(method_id, env_id, task=task, profile=profile))
         known = signature_defaults(method_class(method_id))

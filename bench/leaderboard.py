@@ -1,13 +1,12 @@
-"""Records -> leaderboard tables (pandas), one CSV per task. Reads records (and, to label rows, the
-methods' current configuration: ``row_settings``).
+"""Records -> leaderboard tables (pandas), one CSV per task.
 
 Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` hashes a run's
 hyperparameters (``hparams.canonical``: one recorded before a hyperparameter was added and one
 recorded with it at the value that reproduces the earlier runs are one configuration) and
-``settings`` names those that differ from the configuration ``bench run`` gives now (code
-defaults and the method's YAML, which ``bench tune`` edits), so ``default`` rows are always the
-current configuration and a run made before a tuning reads as what it differs in; the label
-written into the record when the run was made is the fallback for a method no longer registered.
+``settings`` is the label stored in the records (what differed from the defaults when the run was
+made: ``settings_labels``), so a later tuning does not relabel a row; ``preset`` the preset a run
+was made with, or for a run made with ``--set`` before the preset was named, the preset whose
+hyperparameters it ran (``row_preset``).
 """
 
 from __future__ import annotations
@@ -16,6 +15,8 @@ import hashlib
 import json
 import sys
 import types
+from collections import defaultdict
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,24 +89,40 @@ def _summarise(frame: pd.DataFrame, keys: list[str], board: Board) -> pd.DataFra
 
 
 def _configuration_key(record: records.RunRecord, params: dict) -> str:
-    """The cache key of a run's row labels: what they are computed from."""
+    """The cache key of a run's preset name: what it is computed from."""
     return json.dumps([record.method, record.env, record.task, record.profile, params], sort_keys=True)
 
 
-def row_settings(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
-    """A run's label on the boards and figures: what differs from the configuration ``bench run``
-    gives now (a tuned YAML moves the defaults); the label stored at run time where that cannot
-    be resolved. ``cache``: labels by configuration, for one pass over many records (the YAMLs
-    are read once per configuration, and a later pass sees a YAML edited since)."""
-    params = hparams.canonical(record.method, record.params)
-    key = _configuration_key(record, params)
-    if cache is not None and key in cache:
-        return cache[key]
-    now = hparams.settings(record.method, record.env, params, record.task, record.profile)
-    label = (record.settings or "?") if now == "?" else now
-    if cache is not None:
-        cache[key] = label
-    return label
+def row_key(record: records.RunRecord, named: dict[str, str] | None) -> tuple:
+    """A board row's identity less its label: (env, method, profile, task, config, preset): what ``settings_labels`` keys by."""
+    return record.env, record.method, record.profile, record.task, config_id(record), row_preset(record, named)
+
+
+def settings_labels(recs: Sequence[records.RunRecord],
+                    named: dict[str, str] | None = None) -> dict[tuple, str]:
+    """Each row's ``settings`` label, from the records alone: the label stored in the row's newest
+    record (what differed from the defaults when it ran; ``?`` where none was stored). A tuning
+    moves the defaults, so two configurations can both have run as ``default``: the newest keeps
+    the label and each older one reads ``<label>@<commit>`` (the commit of its newest record; its
+    config id where two share that commit); a row whose every run failed counts as older than any
+    that has an ok run. Keys are ``row_key``s; ``named``: ``row_preset``'s cache."""
+    newest: dict[tuple, records.RunRecord] = {}
+    for r in recs:
+        key = row_key(r, named)
+        rank = (r.status == "ok", r.started_at)
+        if key not in newest or rank >= (newest[key].status == "ok", newest[key].started_at):
+            newest[key] = r
+    out = {key: r.settings or "?" for key, r in newest.items()}
+    sharing: dict[tuple, list[tuple]] = defaultdict(list)
+    for key, label in out.items():
+        sharing[(*key[:4], key[5], label)].append(key)
+    for keys in sharing.values():
+        older = sorted(keys, key=lambda k: (newest[k].status == "ok", newest[k].started_at, k[4]))[:-1]
+        commits = [newest[k].git_commit[:7] for k in older]
+        for key, commit in zip(older, commits, strict=True):
+            tag = commit if commit and commits.count(commit) == 1 else key[4]
+            out[key] = f"{out[key]}@{tag}"
+    return out
 
 
 def row_preset(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
@@ -175,13 +192,13 @@ def table(task: str, results_dir: str | Path) -> pd.DataFrame:
         + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
         + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
     recs = [r for r in records.load(results_dir) if r.task == task]
-    labels: dict[str, str] = {}
     named: dict[str, str] = {}
+    labels = settings_labels(recs, named)
 
     def key(r: records.RunRecord) -> dict:
-        return {"env": r.env, "method": r.method, "profile": r.profile,
-                "config": config_id(r), "settings": row_settings(r, labels),
-                "preset": row_preset(r, named), "seed": r.seed}
+        row = row_key(r, named)
+        return {"env": r.env, "method": r.method, "profile": r.profile, "config": row[4],
+                "settings": labels[row], "preset": row[5], "seed": r.seed}
 
     rows = [{**key(r), **r.metrics} for r in recs if r.status == "ok" and headline in r.metrics]
     if not rows and not recs:

@@ -4,8 +4,8 @@ accuracy, mode timelines, SWMPO's FSM and probability of improvement.
 Every figure reads records only. Runs are grouped as on the leaderboard (``bench.leaderboard``):
 only ``ok`` runs count, a seed re-run under the same configuration keeps its last record, and
 a group is one (method, profile, configuration), labelled by its method and its preset where one
-names it (``leaderboard.row_preset``), else, where they differ from the current defaults, its
-settings (``leaderboard.row_settings``); settings longer than
+names it (``leaderboard.row_preset``), else, where it differs from the defaults it ran under, its
+stored settings label (``leaderboard.settings_labels``); settings longer than
 ``LABEL_CHARS`` are named by the configuration's id instead, the ``config`` column of the
 leaderboard and the report's tables, which spell them out. Each function writes
 PNGs into ``out_dir`` and returns their paths (none where the records hold nothing to draw);
@@ -27,7 +27,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from bench import stats
-from bench.leaderboard import config_id, row_preset, row_settings
+from bench.leaderboard import row_key, config_id, row_preset, settings_labels
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}
@@ -46,8 +46,9 @@ def latest_ok(records: Sequence[RunRecord], task: str) -> list[RunRecord]:
     return list(keep.values())
 
 
-def group_label(record: RunRecord, with_profile: bool = False) -> str:
-    label, settings, preset = record.method, row_settings(record), row_preset(record)
+def group_label(record: RunRecord, settings: str, with_profile: bool = False) -> str:
+    """A group's name in legends and axes; ``settings``: its label (``settings_labels``)."""
+    label, preset = record.method, row_preset(record)
     if preset:
         label += f" [preset {preset}]"
     elif settings not in ("?", "default"):
@@ -55,9 +56,12 @@ def group_label(record: RunRecord, with_profile: bool = False) -> str:
     return f"{label} ({record.profile})" if with_profile else label
 
 
-def groups(records: Sequence[RunRecord], with_profile: bool | None = None) -> dict[str, list[RunRecord]]:
+def groups(records: Sequence[RunRecord], with_profile: bool | None = None,
+           labels: dict[tuple, str] | None = None) -> dict[str, list[RunRecord]]:
     """label -> the records of one (method, profile, config), seeds in order; labels sorted.
-    Labels name the profile when ``with_profile`` (None: when the records mix profiles)."""
+    Labels name the profile when ``with_profile`` (None: when the records mix profiles);
+    ``labels``: ``settings_labels`` of a set of records holding these (None: of these)."""
+    labels = settings_labels(records) if labels is None else labels
     if with_profile is None:
         with_profile = len({r.profile for r in records}) > 1
     by_key: dict[tuple, list[RunRecord]] = defaultdict(list)
@@ -66,7 +70,7 @@ def groups(records: Sequence[RunRecord], with_profile: bool | None = None) -> di
     out: dict[str, list[RunRecord]] = {}
     for key in sorted(by_key):
         rs = sorted(by_key[key], key=lambda r: r.seed)
-        label = group_label(rs[0], with_profile)
+        label = group_label(rs[0], labels[row_key(rs[0], None)], with_profile)
         out[label if label not in out else f"{label} {key[2]}"] = rs
     return dict(sorted(out.items()))
 
@@ -170,8 +174,8 @@ def mode_timeline(records: Sequence[RunRecord], out_dir: str | Path) -> list[Pat
     paths = []
     for env, env_runs in _by_env(runs).items():
         profile, seed = min((r.profile, r.seed) for r in env_runs)
-        rows = {label: rs[0] for label, rs in groups([r for r in env_runs if (r.profile, r.seed) == (profile, seed)])
-                .items()}
+        shown = [r for r in env_runs if (r.profile, r.seed) == (profile, seed)]
+        rows = {label: rs[0] for label, rs in groups(shown, labels=settings_labels(env_runs)).items()}
         truth = next(iter(rows.values())).info["timeline"]["true"]
         strips = [truth] + [r.info["timeline"]["predicted"] for r in rows.values()]
         if not truth or any(len(s) != len(truth) for s in strips):
@@ -265,11 +269,11 @@ def fsm_diagrams(records: Sequence[RunRecord], out_dir: str | Path) -> list[Path
     return paths
 
 
-def named_configuration(record: RunRecord, labels: dict[str, str] | None = None,
-                        named: dict[str, str] | None = None) -> bool:
-    """A method's default or one of its presets, not an ad-hoc ``--set`` configuration;
-    ``labels``, ``named``: the caches of ``row_settings`` and ``row_preset`` for a pass over many."""
-    return bool(row_preset(record, named)) or row_settings(record, labels) == "default"
+def named_configuration(record: RunRecord, labels: dict[tuple, str], named: dict[str, str] | None = None) -> bool:
+    """A method's default or one of its presets, not an ad-hoc ``--set`` configuration nor a
+    superseded default; ``labels``: ``settings_labels`` of records holding this one; ``named``:
+    ``row_preset``'s cache for a pass over many."""
+    return bool(row_preset(record, named)) or labels[row_key(record, named)] == "default"
 
 
 def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[str], np.ndarray]:
@@ -278,12 +282,14 @@ def improvement_matrix(records: Sequence[RunRecord], task: str) -> tuple[list[st
     Only named configurations (``named_configuration``): the boards hold every other one, and
     thirty rows made the matrix unreadable."""
     metric = HEADLINE[task]
-    labels: dict[str, str] = {}
     named: dict[str, str] = {}
-    runs = [r for r in latest_ok(records, task) if metric in r.metrics and named_configuration(r, labels, named)]
+    runs = [r for r in latest_ok(records, task) if metric in r.metrics]
+    settings = settings_labels(runs, named)
+    runs = [r for r in runs if named_configuration(r, settings, named)]
     with_profile = len({r.profile for r in runs}) > 1  # the same labels in every env
     per_env = [{label: np.array([r.metrics[metric] for r in rs])
-                for label, rs in groups(env_runs, with_profile).items()} for env_runs in _by_env(runs).values()]
+                for label, rs in groups(env_runs, with_profile, settings).items()}
+               for env_runs in _by_env(runs).values()]
     labels = sorted({label for scores in per_env for label in scores})
     out = np.full((len(labels), len(labels)), np.nan)
     for i, x in enumerate(labels):

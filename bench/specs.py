@@ -210,6 +210,8 @@ class RunSpec:
     ``task`` is ``"modes"`` or ``"control"``. A ``modes`` spec hashes without the field, as
     specs did before control existed, so earlier records keep their run ids. ``preset`` names the
     YAML preset the params came from (``bench.hparams``); it is hashed only when set, likewise.
+    ``settings`` is the row label the spec's params imply (``hparams.settings``), computed once
+    when the spec is made and stored in its record; never hashed (the params determine it).
     """
 
     method: str
@@ -220,12 +222,14 @@ class RunSpec:
     protocol: dict[str, Any] = field(default_factory=dict)
     task: str = "modes"
     preset: str = ""
+    settings: str = ""
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     def to_json(self) -> str:
         data = self.to_dict()
+        del data["settings"]
         if data["task"] == "modes":
             del data["task"]
         if not data["preset"]:

@@ -19,7 +19,7 @@ from bench.harness import make_specs, run_one
 from bench.hparams import HParamError, run_params
 from bench.metrics import METRIC_KEYS
 from bench.rollout import make_env, n_agents
-from bench.specs import MethodSpec
+from bench.specs import MethodSpec, RunSpec
 from envs import ENVS
 from methods import METHODS
 from methods.base import ModeMethod
@@ -145,6 +145,18 @@ def test_times_memory_and_data_are_what_the_run_took(monkeypatch):
 class BrokenModes(SleepyModes):
     def fit(self, dataset):
         raise RuntimeError("the fit broke")
+
+
+def test_a_spec_carries_its_settings_label_into_its_record_outside_its_run_id():
+    """The label is computed once, when the spec is made, from the defaults then; the record stores
+    it (the boards read it from there), and it is not hashed: the params already determine it."""
+    default, tuned = make_specs(["random"], ["toy-switching"], [0], "smoke") \
+        + make_specs(["random"], ["toy-switching"], [0], "smoke", {"stickiness": 0.5})
+    assert (default.settings, tuned.settings) == ("default", "stickiness=0.5")
+    assert run_one(tuned).settings == "stickiness=0.5"
+    unlabelled = json.loads(json.dumps(tuned.to_dict()))
+    unlabelled["settings"] = ""
+    assert RunSpec.from_dict(unlabelled).run_id == tuned.run_id
 
 
 def test_a_failing_run_is_recorded_not_raised(monkeypatch):

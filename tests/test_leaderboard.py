@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from bench import stats, suite
-from bench.hparams import run_params, settings
+from bench.hparams import canonical, run_params, settings
 from bench.leaderboard import config_hash, table, write
 from bench.metrics import METRIC_KEYS
 from bench.records import RunRecord
@@ -76,12 +76,12 @@ def test_leaderboard_without_records_writes_nothing_and_exits_2(tmp_path):
 
 def _mode_record(method: str, seed: int, acc: float, env: str = "pointmass", profile: str = "quick",
                  status: str = "ok", params: dict | None = None, settings: str = "default", task: str = "modes",
-                 **metrics) -> str:
+                 started_at: str = "", commit: str = "x", **metrics) -> str:
     values = {k: acc for k in METRIC_KEYS} | {"fit_time_s": 10 * acc} | metrics
     return RunRecord(run_id=f"{method}-{env}-{profile}-{seed}", method=method, env=env, seed=seed, profile=profile,
                      status=status, error=None if status == "ok" else "boom", metrics=values,
-                     params=params or {"k": 1}, protocol={}, wall_time_s=1.0, started_at="", version="0",
-                     git_commit="x", settings=settings, task=task).to_json()
+                     params=params or {"k": 1}, protocol={}, wall_time_s=1.0, started_at=started_at, version="0",
+                     git_commit=commit, settings=settings, task=task).to_json()
 
 
 def test_mode_board_statistics_over_seeds(tmp_path):
@@ -244,9 +244,11 @@ def test_records_before_and_after_an_added_param_share_a_row(tmp_path):
     assert board.loc["default", "n_seeds"] == 2 and board.loc["decode=filter", "n_seeds"] == 1
 
 
-def test_rows_are_labelled_against_the_current_configuration(tmp_path, monkeypatch):
-    """A run made before ``bench tune`` moved hmm's lidar-racing values was ``default`` then; on the
-    board it reads as what it differs in from the tuned configuration, which is ``default`` now."""
+def test_rows_keep_their_stored_labels_across_a_tuning(tmp_path, monkeypatch):
+    """A run made before ``bench tune`` moved hmm's lidar-racing values ran as ``default`` then and
+    keeps that label (the board reads records only, so editing the YAML relabels nothing); of two
+    configurations that both ran as ``default``, the newest keeps it and the older is tagged with
+    its commit, or with its config id where two older ones share a commit."""
     spec = suite.methods().spec("hmm")
     copy = tmp_path / "hmm.yaml"
     shutil.copy(spec.hparams_file, copy)
@@ -256,9 +258,32 @@ def test_rows_are_labelled_against_the_current_configuration(tmp_path, monkeypat
     before = json.loads(json.dumps(run_params("hmm", "lidar-racing")))
     copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {"covariance_type": "diag", "n_iter": 27}}))
     after = json.loads(json.dumps(run_params("hmm", "lidar-racing")))
-    lines = [_mode_record("hmm", 0, 0.4, env="lidar-racing", params=before, settings="default"),
-             _mode_record("hmm", 1, 0.5, env="lidar-racing", params=after, settings="default")]
-    (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
-    board = table("modes", tmp_path).set_index("settings")
-    assert set(board.index) == {"covariance_type=full;n_iter=100", "default"}
+    results = tmp_path / "results"
+    results.mkdir()
+    lines = [_mode_record("hmm", 1, 0.5, env="lidar-racing", params=after, started_at="2026-12-02", commit="bbbbbbbbb"),
+             _mode_record("hmm", 0, 0.4, env="lidar-racing", params=before, started_at="2026-12-01", commit="aaaaaaaaa"),
+             _mode_record("hmm", 0, 0.3, env="lidar-racing", params={**after, "n_iter": 40}, started_at="2026-12-02",
+                          commit="bbbbbbbbb", settings="n_iter=40")]
+    (results / "records.jsonl").write_text("\n".join(lines) + "\n")
+    board = table("modes", results).set_index("settings")
+    assert set(board.index) == {"default", "default@aaaaaaa", "n_iter=40"}
     assert board.loc["default", "levenshtein_accuracy_mean"] == pytest.approx(0.5)
+    assert board.loc["default@aaaaaaa", "levenshtein_accuracy_mean"] == pytest.approx(0.4)
+    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {}}))  # the tuning undone: nothing moves
+    assert table("modes", results).set_index("settings").index.equals(board.index)
+    # A third configuration run as default at the first one's commit: the two older ones are told
+    # apart by their config ids.
+    third = {**after, "n_iter": 5}
+    with (results / "records.jsonl").open("a") as f:
+        f.write(_mode_record("hmm", 2, 0.2, env="lidar-racing", params=third, started_at="2026-12-01T01",
+                             commit="aaaaaaaaa") + "\n")
+    labels = set(table("modes", results)["settings"])
+    assert "default" in labels and "default@aaaaaaa" not in labels
+    assert {x for x in labels if x.startswith("default@")} == {
+        f"default@{config_hash(canonical('hmm', p))}" for p in (before, third)}
+    # A newer default whose every run failed does not take the label from the row that has runs.
+    with (results / "records.jsonl").open("a") as f:
+        f.write(_mode_record("hmm", 0, 0.0, env="lidar-racing", params={**after, "n_iter": 9}, status="failed",
+                             started_at="2026-12-03", commit="ccccccccc") + "\n")
+    board = table("modes", results).set_index("settings")
+    assert board.loc["default", "n_seeds"] == 1 and board.loc["default@ccccccc", "n_failed"] == 1
