@@ -280,7 +280,7 @@ class SWMPO(ModeMethod, FSMControl):
         self.primitives_, self.standardiser_, self.fsm_ = best.net, learnt.data.std, learnt.synthesis.fsm
         self.state_variances_, self.switch_rate_ = learnt.state_variances, learnt.switch_rate  # the decoders'
         self.error_matrix_, self.fit_times_ = primitive_error_matrix(learnt), learnt.times
-        self.info_, self.stage_labels_ = fit_info(learnt, self), stage_labels(learnt)
+        self.info_, self.stage_labels_ = fit_info(learnt, self, self.error_matrix_), stage_labels(learnt)
         return self
 
     # -- prediction ------------------------------------------------------------------------

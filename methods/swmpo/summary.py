@@ -20,11 +20,12 @@ def primitive_error_matrix(learnt: Learnt) -> np.ndarray:
     return error_matrix(best.errors, best.labels, learnt.best.partition.k)
 
 
-def fit_info(learnt: Learnt, hp: SWMPO) -> dict[str, Any]:
-    """JSON-ready facts of the fit: k, the restarts, eps, budgets, stage sizes, errors, the chain."""
+def fit_info(learnt: Learnt, hp: SWMPO, emat: np.ndarray) -> dict[str, Any]:
+    """JSON-ready facts of the fit: k, the restarts, eps, budgets, stage sizes, errors, the chain;
+    ``emat``: ``primitive_error_matrix(learnt)``."""
     best, active = learnt.best, learnt.dataset.active
     k, kmeans, pruned = best.partition.k, best.partition.labels, learnt.pruned.labels
-    eq1, emat, synthesis = best.points.eq1, primitive_error_matrix(learnt), learnt.synthesis
+    eq1, synthesis = best.points.eq1, learnt.synthesis
     return {
         "n_modes": k,
         "auto_silhouette": best.partition.auto_scores,
