@@ -12,9 +12,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from bench import perf
+from bench import perf, records
 from envs import ENVS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -160,3 +161,38 @@ def test_bench_perf_without_history_is_one_line_exit_2(tmp_path, capsys):
     if "invalid choice: 'perf'" in err:
         pytest.skip("bench perf is not wired into bench/cli.py yet (perf.add_parser(sub))")
     assert err.startswith("bench: error: no perf history in") and err.count("\n") == 1
+
+
+def _control_record(seed: int, trainer: str, final: float) -> str:
+    return records.RunRecord(run_id=f"sac-{trainer}-{seed}", method="sac", env="pointmass", seed=seed, profile="quick",
+                     status="ok", error=None, metrics={"final_eval_return": final, "auc_eval_return": final / 2},
+                     params={"sac_trainer": trainer, "sac_net_width": 64}, protocol={}, wall_time_s=1.0,
+                     started_at="", version="0", git_commit="x", task="control").to_json()
+
+
+def test_sac_equivalence_compares_the_two_trainers_on_shared_seeds(tmp_path):
+    """Same distributions: no test rejects and the difference interval covers 0; one side shifted
+    by many standard deviations: both tests reject and the interval excludes 0."""
+    script = ROOT / "benchmarks" / "sac_equivalence.py"
+    rng = np.random.default_rng(0)
+    for name, shift in (("same", 0.0), ("shifted", 50.0)):
+        folder = tmp_path / name
+        folder.mkdir()
+        lines = [_control_record(s, "stacked", float(v) + shift) for s, v in enumerate(rng.normal(0, 1, 10))]
+        lines += [_control_record(s, "sb3", float(v)) for s, v in enumerate(rng.normal(0, 1, 12))]
+        (folder / "records.jsonl").write_text("\n".join(lines) + "\n")
+    module = {"__name__": "sac_equivalence", "__file__": str(script)}
+    exec(compile(script.read_text(), str(script), "exec"), module)
+    for name, rejects in (("same", False), ("shifted", True)):
+        [(shared, stacked, sb3)] = module["pairs"](records.load(tmp_path / name), "pointmass", "sac")
+        assert shared == {"profile": "quick", "sac_net_width": 64} and len(stacked) == 10 and len(sb3) == 12
+        c = module["compare"](stacked, sb3)["final_eval_return"]
+        low, high = c["mean_difference_ci"][1:]
+        assert c["n"] == 10 and (c["mannwhitney_p"] < 0.05) == rejects and (c["ks_p"] < 0.05) == rejects
+        assert (low <= 0 <= high) != rejects
+    out = subprocess.run([sys.executable, str(script), "--results", str(tmp_path / "same")],
+                         capture_output=True, text=True, check=True).stdout
+    assert "stacked vs sb3, seeds [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]" in out and "Mann-Whitney p" in out
+    bad = subprocess.run([sys.executable, str(script), "--results", str(tmp_path / "same"), "--env", "drift"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "differ only in sac_trainer" in bad.stderr
