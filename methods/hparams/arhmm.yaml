@@ -8,6 +8,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   kappa: {type: float, low: 1.0, high: 1000.0, log: true}
   num_em_iters: {type: int, low: 20, high: 100}
   n_restarts: {type: int, low: 1, high: 4}
+  lags: {type: int, low: 1, high: 3}  # the autoregression's order
 salamander:
   # bench tune: study arhmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8653
   kappa: 43.11710058685489

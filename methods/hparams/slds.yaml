@@ -19,6 +19,9 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
   n_restarts: {type: int, low: 1, high: 3}
+  # null: the observation's size (as every record so far); 2-8: a latent of its own size, as the ssm
+  # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
+  latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
 lidar-racing:
   # bench tune: study slds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4375
   emission_variance: 0.013981961408994055
