@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench import leaderboard, plots, records
+from bench import leaderboard, plots, records, suite
 from bench.records import RunRecord
 
 REPORT_DIR = leaderboard.LEADERBOARD_DIR / "report"
@@ -130,6 +130,21 @@ def failures(recs: Sequence[RunRecord]) -> list[str]:
     return lines + [""]
 
 
+def observational_caveat(envs: set[str]) -> list[str]:
+    """A note under the modes table for each env on it whose modes are observational
+    (``EnvSpec.observational_modes``), and whether the ``paper-envs`` rows include it."""
+    registry = suite.envs()
+    lines = []
+    for env in sorted(e for e in envs if e in registry and registry.spec(e).observational_modes):
+        spec = registry.spec(env)
+        where = f" It is one of the paper's envs, so the `{leaderboard.AGGREGATE_ENV}` rows include it, as the " \
+                "paper's comparison did." if spec.paper else ""
+        lines += [f"Caveat: `{env}`'s modes are observational (the terrain shows in the observation; it is not "
+                  "distinct in the dynamics), so mode identification from the dynamics (every unsupervised method "
+                  f"here) is not expected to recover them; the supervised ceiling reads the observation.{where}", ""]
+    return lines
+
+
 def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord]) -> str:
     """The report's Markdown; writes the figures into ``out_dir`` on the way."""
     out_dir = Path(out_dir)
@@ -139,6 +154,8 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
         table = leaderboard.table(task, results_dir)
         if len(table):
             lines += [f"## {TITLES[task]}", "", *markdown_table(table, COLUMNS[task]), ""]
+            if task == "modes":
+                lines += observational_caveat(set(table["env"]))
     figures = plots.all_figures(recs, out_dir)
     if any(figures.values()):
         lines += ["## Figures", ""]

@@ -89,3 +89,12 @@ def test_every_leaderboard_column_is_documented(tmp_path):
     for task in leaderboard.BOARDS:
         columns = set(leaderboard.table(task, folder).columns)
         assert columns and columns <= documented, sorted(columns - documented)
+
+
+def test_observational_envs_get_their_caveat_under_the_modes_table():
+    """bipedal-hardcore (observational modes, one of the paper's envs) gets the caveat and the note
+    that the paper-envs rows include it; a dynamics env, or an unknown one, gets nothing."""
+    [caveat, blank] = report.observational_caveat({"bipedal-hardcore", "pointmass", "no-such-env"})
+    assert caveat.startswith("Caveat: `bipedal-hardcore`'s modes are observational") and blank == ""
+    assert "`paper-envs` rows include it" in caveat
+    assert report.observational_caveat({"pointmass", "lidar-racing"}) == []
