@@ -13,8 +13,8 @@ For each pair of configurations of ``--method`` on ``--env`` that differ only in
 95% stratified-bootstrap interval, the difference of means with a bootstrap interval (seeds
 resampled within each side), P(stacked > sb3) (``stats.probability_of_improvement``) and the
 two-sided Mann-Whitney U and Kolmogorov-Smirnov p-values. Equivalent here means no test rejects
-at 5% and the difference interval covers 0; with 10 seeds a side, only a gap of about one
-between-seed standard deviation would be detected.
+at 5% and the difference interval covers 0; with 10 seeds a side, a gap is detected with 80% power
+only from about 1.3 between-seed standard deviations.
 """
 
 from __future__ import annotations
