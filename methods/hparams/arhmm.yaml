@@ -8,7 +8,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   kappa: {type: float, low: 1.0, high: 1000.0, log: true}
   num_em_iters: {type: int, low: 20, high: 100}
   n_restarts: {type: int, low: 1, high: 4}
-  lags: {type: int, low: 1, high: 3}  # the autoregression's order
+  lags: {type: int, low: 1, high: 6}  # the autoregression's order
 salamander:
   # bench tune: study arhmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8653
   kappa: 43.11710058685489
@@ -22,6 +22,11 @@ bipedal-hardcore:
   # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
 cheetah-terrain:
   # bench tune: study arhmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3798 (the code's defaults)
+three-mode:
+  # Chosen on dev seeds 1000, 1001 (quick profile, records/dev): lags 1-6 gave mean levenshtein_accuracy
+  # 0.607, 0.597, 0.746, 0.745, 0.736, 0.679; the smallest of the best. A 2-D latent seen through a 1-D,
+  # mode-dependent emission: an AR(1) on the observation cannot represent it, an AR(3) approximates it.
+  lags: 3
 # Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
 smoke:
   n_restarts: 1
