@@ -94,7 +94,8 @@ def _configuration_key(record: records.RunRecord, params: dict) -> str:
 
 
 def row_key(record: records.RunRecord, named: dict[str, str] | None) -> tuple:
-    """A board row's identity less its label: (env, method, profile, task, config, preset): what ``settings_labels`` keys by."""
+    """A board row's identity less its label, what ``settings_labels`` keys by: (env, method,
+    profile, task, config, preset)."""
     return record.env, record.method, record.profile, record.task, config_id(record), row_preset(record, named)
 
 

@@ -27,7 +27,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from bench import stats
-from bench.leaderboard import row_key, config_id, row_preset, settings_labels
+from bench.leaderboard import config_id, row_key, row_preset, settings_labels
 from bench.records import RunRecord
 
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}

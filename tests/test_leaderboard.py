@@ -260,8 +260,10 @@ def test_rows_keep_their_stored_labels_across_a_tuning(tmp_path, monkeypatch):
     after = json.loads(json.dumps(run_params("hmm", "lidar-racing")))
     results = tmp_path / "results"
     results.mkdir()
-    lines = [_mode_record("hmm", 1, 0.5, env="lidar-racing", params=after, started_at="2026-12-02", commit="bbbbbbbbb"),
-             _mode_record("hmm", 0, 0.4, env="lidar-racing", params=before, started_at="2026-12-01", commit="aaaaaaaaa"),
+    lines = [_mode_record("hmm", 1, 0.5, env="lidar-racing", params=after, started_at="2026-12-02",
+                          commit="bbbbbbbbb"),
+             _mode_record("hmm", 0, 0.4, env="lidar-racing", params=before, started_at="2026-12-01",
+                          commit="aaaaaaaaa"),
              _mode_record("hmm", 0, 0.3, env="lidar-racing", params={**after, "n_iter": 40}, started_at="2026-12-02",
                           commit="bbbbbbbbb", settings="n_iter=40")]
     (results / "records.jsonl").write_text("\n".join(lines) + "\n")
