@@ -170,14 +170,20 @@ def test_world_model_beats_no_change_on_held_out_transitions():
         method._update_world_model(train[:k], 100 * k)
     wm = method.world_model()
     still = np.mean((obs - nxt) ** 2, axis=0)
-    for rng in (None, np.random.default_rng(0)):  # the ensemble mean and random members
+
+    def error_ratio(rng: np.random.Generator | None) -> np.ndarray:  # per dim: x, y, vx, vy, goal vector
         pred, state = wm.step(wm.initial_state(obs, act, nxt), obs, act, rng)
         assert state is None and pred.shape == nxt.shape and pred.dtype == np.float32
-        ratio = np.mean((pred - nxt) ** 2, axis=0) / still  # per dim: x, y, vx, vy, goal vector
-        # Measured (seeds 0-2): positions and goal vector <= 0.03; velocities 0.28-0.55 for the
-        # elites' mean, 0.61-0.95 for samples, whose error adds the predicted variance (the
-        # velocity change depends on the terrain, a map the monolithic model learns from data).
-        velocity_limit = 0.85 if rng is None else 1.0
+        return np.mean((pred - nxt) ** 2, axis=0) / still
+
+    # The elites' mean, and random members: one draw's error is itself noisy (velocities 0.76-1.00
+    # over draws 0-7 here), so the samples' expected error is estimated over eight draws.
+    # Measured: positions and goal vector <= 0.03 for the mean (seeds 0-2), <= 0.1 for samples;
+    # velocities 0.28-0.55 for the mean (seeds 0-2), 0.89 / 0.87 for samples over the eight draws
+    # (seed 0), whose error adds the predicted variance (the velocity change depends on the
+    # terrain, a map the monolithic model learns from data).
+    for ratio, velocity_limit in ((error_ratio(None), 0.85),
+                                  (np.mean([error_ratio(np.random.default_rng(s)) for s in range(8)], axis=0), 1.0)):
         assert (ratio[[0, 1, 4, 5]] < 0.1).all() and (ratio[[2, 3]] < velocity_limit).all(), ratio
     assert len(method.new_data_mse_) == 2 and len(method.train_losses_) == 3
 
