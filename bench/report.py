@@ -135,8 +135,10 @@ def observational_caveat(envs: set[str]) -> list[str]:
     (``EnvSpec.observational_modes``), and whether the ``paper-envs`` rows include it."""
     registry = suite.envs()
     lines = []
-    for env in sorted(e for e in envs if e in registry and registry.spec(e).observational_modes):
-        spec = registry.spec(env)
+    for spec in (registry.spec(e) for e in sorted(envs) if e in registry):
+        if not spec.observational_modes:
+            continue
+        env = spec.id
         where = f" It is one of the paper's envs, so the `{leaderboard.AGGREGATE_ENV}` rows include it, as the " \
                 "paper's comparison did." if spec.paper else ""
         lines += [f"Caveat: `{env}`'s modes are observational (the terrain shows in the observation; it is not "

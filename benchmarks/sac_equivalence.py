@@ -68,8 +68,8 @@ def compare(stacked: dict[int, dict], sb3: dict[int, dict]) -> dict[str, dict]:
     seeds = sorted(set(stacked) & set(sb3))
     out = {}
     for metric in METRICS:
-        x = np.array([stacked[s][metric] for s in seeds if metric in stacked[s] and metric in sb3[s]])
-        y = np.array([sb3[s][metric] for s in seeds if metric in stacked[s] and metric in sb3[s]])
+        both = [s for s in seeds if metric in stacked[s] and metric in sb3[s]]
+        x, y = np.array([stacked[s][metric] for s in both]), np.array([sb3[s][metric] for s in both])
         if len(x) < 2:
             continue
         out[metric] = {
