@@ -1,6 +1,6 @@
 """``bench report``: a Markdown report of a results folder: the leaderboards as tables, the
-figures of ``bench.plots``, failed runs and provenance (commits, package versions, profiles,
-seeds, wall time).
+stage diagnostics of ``bench.stages``, the figures of ``bench.plots``, failed runs and
+provenance (commits, package versions, profiles, seeds, wall time).
 
 Everything is read from the records, nothing from the clock or the machine, so the same
 records give the same bytes (``report.md``; the figures beside it).
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench import leaderboard, plots, records, suite
+from bench import leaderboard, plots, records, stages, suite
 from bench.records import RunRecord
 
 REPORT_DIR = leaderboard.LEADERBOARD_DIR / "report"
@@ -147,6 +147,19 @@ def observational_caveat(envs: set[str]) -> list[str]:
     return lines
 
 
+def stage_diagnostics(recs: Sequence[RunRecord]) -> list[str]:
+    """The stage table (``bench.stages``) under the modes board, where any run stored stages."""
+    table = stages.table(recs)
+    if not len(table):
+        return []
+    return ["### Stage diagnostics", "",
+            "Matched framewise accuracy of each stage's labels of the training transitions (true labels read "
+            "after the fit only), then the test's; `error_share_0-9`: the share of test errors within 10 steps "
+            "of a true switch; `error_rate_200+`: the error rate 200 or more steps from one (blank: runs that "
+            "predate the measure). Means over the seeds that stored them (`n_seeds`).", "",
+            *markdown_table(table, list(table.columns)), ""]
+
+
 def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord]) -> str:
     """The report's Markdown; writes the figures into ``out_dir`` on the way."""
     out_dir = Path(out_dir)
@@ -158,6 +171,7 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
             lines += [f"## {TITLES[task]}", "", *markdown_table(table, COLUMNS[task]), ""]
             if task == "modes":
                 lines += observational_caveat(set(table["env"]))
+                lines += stage_diagnostics(recs)
     figures = plots.all_figures(recs, out_dir)
     if any(figures.values()):
         lines += ["## Figures", ""]
