@@ -38,6 +38,7 @@ import yaml
 
 from bench import suite
 from bench.hparams import HParamError, method_class, resolve, signature_defaults
+from bench.paths import SOURCE_ROOT
 
 SEARCH_SPACE = "search_space"  # the YAML section; never an env id
 DEV_SEED_START = 1000
@@ -60,8 +61,17 @@ class StudyResult:
 
     def comment(self) -> str:
         seeds = ", ".join(map(str, self.seeds))
-        return (f"bench tune: study {self.path.name}, {self.n_trials} trials, {self.profile} profile, "
+        return (f"bench tune: study {_shown(self.path)}, {self.n_trials} trials, {self.profile} profile, "
                 f"dev seeds {seeds}, best mean {OBJECTIVE} {self.best_value:.4f}")
+
+
+def _shown(path: Path) -> str:
+    """A journal's path as a YAML comment names it: from the checkout's root where it lies inside
+    (two studies of one method and env can live in two folders), else its file name."""
+    try:
+        return path.resolve().relative_to(SOURCE_ROOT).as_posix()
+    except ValueError:
+        return path.name
 
 
 def check_dev_seeds(seeds: list[int] | tuple[int, ...]) -> None:

@@ -212,3 +212,10 @@ def test_a_study_needs_two_development_seeds(tmp_path, capsys):
     assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--dev-seeds", "1",
                  "--studies", str(tmp_path)]) == 2
     assert "--dev-seeds must be at least 2" in capsys.readouterr().err
+
+
+def test_the_yaml_comment_names_a_journal_inside_the_checkout_by_its_path(tmp_path):
+    """Two studies of one method and env can live in two folders of records/tune: the comment says which."""
+    inside = tune.SOURCE_ROOT / "records" / "tune" / "v2" / "hmm-pointmass-quick.journal"
+    assert tune._shown(inside) == "records/tune/v2/hmm-pointmass-quick.journal"
+    assert tune._shown(tmp_path / "hmm-pointmass-quick.journal") == "hmm-pointmass-quick.journal"
