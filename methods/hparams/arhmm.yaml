@@ -14,14 +14,19 @@ salamander:
   kappa: 43.11710058685489
   num_em_iters: 54
 lidar-racing:
-  # bench tune: study arhmm-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4293
-  kappa: 50.598038746604296
+  # bench tune: study records/tune/v2/arhmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4627
+  kappa: 104.62269501829459
+  lags: 6
   n_restarts: 1
-  num_em_iters: 94
+  num_em_iters: 55
 bipedal-hardcore:
   # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
 cheetah-terrain:
-  # bench tune: study arhmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3798 (the code's defaults)
+  # bench tune: study records/tune/v2/arhmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5063
+  kappa: 954.1545751687861
+  lags: 4
+  n_restarts: 1
+  num_em_iters: 21
 three-mode:
   # Chosen on dev seeds 1000, 1001 (quick profile, records/dev): lags 1-6 gave mean levenshtein_accuracy
   # 0.607, 0.597, 0.746, 0.745, 0.736, 0.679; the smallest of the best. A 2-D latent seen through a 1-D,
@@ -31,3 +36,9 @@ three-mode:
 smoke:
   n_restarts: 1
   num_em_iters: 10
+pointmass:
+  # bench tune: study records/tune/v2/arhmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9958
+  kappa: 350.87427670113175
+  lags: 2
+  n_restarts: 1
+  num_em_iters: 94

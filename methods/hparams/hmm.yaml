@@ -1,5 +1,6 @@
 # Per-env hyperparameters of HMMModes (methods/hmm.py) that differ from its code defaults.
 pointmass:
+  # bench tune: study records/tune/v2/hmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9970
   # Positions and the goal vector carry no dynamics; with them EM splits the map by place
   # (quick, seeds 1-2: 0.41 / 0.39 levenshtein accuracy with all dims, 0.99 / 0.99 with the
   # velocities, the env's dynamics_dims).
@@ -14,7 +15,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   n_restarts: {type: int, low: 1, high: 5}
   include_obs: {type: categorical, choices: [true, false]}
 lidar-racing:
-  # bench tune: study hmm-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4397
+  # bench tune: study records/tune/v2/hmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4397
   covariance_type: diag
   n_iter: 27
   n_restarts: 5
@@ -27,4 +28,6 @@ bipedal-hardcore:
 salamander:
   # bench tune: study hmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8273 (the code's defaults)
 cheetah-terrain:
-  # bench tune: study hmm-cheetah-terrain-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3565 (the code's defaults)
+  # bench tune: study records/tune/v2/hmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3673
+  n_iter: 20
+  n_restarts: 2

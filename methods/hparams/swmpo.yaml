@@ -96,7 +96,10 @@ presets:
 best:
   lidar-racing: dynamics-focus
   salamander: residual-sticky
-  cheetah-terrain: residual
+  # Chosen on dev seeds 1000-1002 (records/dev, quick): residual-sticky 0.978 mean levenshtein accuracy,
+  # residual with the same sticky decoder (switch_rate 0.01, viterbi_temperature 0.1) 0.978, residual
+  # alone 0.893 (the same fit as the sticky one, another decoder), residual with switch_rate 0.002 0.940.
+  cheetah-terrain: residual-sticky
   three-mode: history
   multi-pointmass: error-dynamics
 # Smoke-profile budgets (the test suite's runs), applied over the env entry and any preset.
