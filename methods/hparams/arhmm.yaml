@@ -20,7 +20,11 @@ lidar-racing:
   n_restarts: 1
   num_em_iters: 55
 bipedal-hardcore:
-  # bench tune: study arhmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4352 (the code's defaults)
+  # bench tune: study records/tune/v2/arhmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4644
+  kappa: 861.7450981764372
+  lags: 6
+  n_restarts: 1
+  num_em_iters: 76
 cheetah-terrain:
   # bench tune: study records/tune/v2/arhmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5063
   kappa: 954.1545751687861

@@ -20,10 +20,10 @@ lidar-racing:
   n_iter: 27
   n_restarts: 5
 bipedal-hardcore:
-  # bench tune: study hmm-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4938
+  # bench tune: study records/tune/v2/hmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4963
   covariance_type: diag
   include_obs: false
-  n_iter: 23
+  n_iter: 69
   n_restarts: 1
 salamander:
   # bench tune: study hmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8273 (the code's defaults)
