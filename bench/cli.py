@@ -251,7 +251,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     from bench import report
 
     results_dir(args.results)
-    out = report.write(args.results, args.out) if args.out else report.write(args.results)
+    if args.fresh is not None:
+        from bench import records
+
+        if not records.load(results_dir(args.fresh, "--fresh")):
+            raise UsageError(f"--fresh: no records in {records.records_path(args.fresh)}")
+    out = report.write(args.results, args.out or report.REPORT_DIR, args.fresh)
     print(f"wrote {out}")
     return 0
 
@@ -364,6 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="write a Markdown report (tables, figures, provenance) of the records")
     p.add_argument("--results", default=DEFAULT_RESULTS)
     p.add_argument("--out", help="output folder (default: leaderboards/report/)")
+    p.add_argument("--fresh", help="a results folder of seeds no choice used (records/untouched), compared row by row")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("show", help="print one run's record (and a SWMPO run's FSM)")

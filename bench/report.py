@@ -160,8 +160,34 @@ def stage_diagnostics(recs: Sequence[RunRecord]) -> list[str]:
             *markdown_table(table, list(table.columns)), ""]
 
 
-def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord]) -> str:
-    """The report's Markdown; writes the figures into ``out_dir`` on the way."""
+FRESH_KEYS = ["env", "method", "profile", "config", "preset"]
+
+
+def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path) -> list[str]:
+    """The modes rows that also ran on seeds no choice used (``fresh_dir``, e.g. ``records/untouched``),
+    each row's headline beside the fresh seeds' and the difference of the means; rows are the same
+    configuration (config id and preset), whatever their settings label."""
+    fresh = leaderboard.table("modes", fresh_dir)
+    metric = leaderboard.BOARDS["modes"].interval_metrics[0]
+    stats = ["n_seeds", f"{metric}_mean", f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
+    pick = [*FRESH_KEYS, *stats]
+    both = table[[*pick, "settings"]].fillna({"preset": ""}).merge(
+        fresh[pick].fillna({"preset": ""}), on=FRESH_KEYS, suffixes=("", "_fresh"))
+    both = both[both["env"] != leaderboard.AGGREGATE_ENV]
+    if not len(both):
+        return []
+    both["difference"] = both[f"{metric}_mean_fresh"] - both[f"{metric}_mean"]
+    columns = ["env", "method", "preset", "settings", *stats, *(f"{c}_fresh" for c in stats), "difference"]
+    return [f"### Seeds no choice used (`{records.records_path(fresh_dir)}`)", "",
+            f"Each modes row that also ran on seeds no choice used (every choice was made on dev seeds 1000+): "
+            f"`{metric}` on the board's seeds beside the fresh seeds' (`_fresh`); `difference`: fresh mean less "
+            "the board's.", "", *markdown_table(both.reset_index(drop=True), columns), ""]
+
+
+def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord],
+           fresh_dir: str | Path | None = None) -> str:
+    """The report's Markdown; writes the figures into ``out_dir`` on the way. ``fresh_dir``: a
+    results folder of seeds no choice used, compared row by row (``fresh_seeds``)."""
     out_dir = Path(out_dir)
     lines = ["# ModeBench report", "", f"Records: `{records.records_path(results_dir)}`. Tables: "
              "`bench leaderboard`'s rows (columns documented in `leaderboards/README.md`).", ""]
@@ -172,6 +198,8 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
             if task == "modes":
                 lines += observational_caveat(set(table["env"]))
                 lines += stage_diagnostics(recs)
+                if fresh_dir is not None:
+                    lines += fresh_seeds(table, fresh_dir)
     figures = plots.all_figures(recs, out_dir)
     if any(figures.values()):
         lines += ["## Figures", ""]
@@ -185,14 +213,14 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
     return "\n".join(lines) + "\n"
 
 
-def write(results_dir: str | Path, out_dir: str | Path = REPORT_DIR) -> Path:
+def write(results_dir: str | Path, out_dir: str | Path = REPORT_DIR, fresh_dir: str | Path | None = None) -> Path:
     """Write ``<out_dir>/report.md`` and its figures (atomically, the Markdown last)."""
     recs = records.load(results_dir)
     if not recs:
         raise ValueError(f"no records in {records.records_path(results_dir)}; nothing to report")
     out = Path(out_dir) / REPORT_FILE
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = render(results_dir, out_dir, recs)
+    text = render(results_dir, out_dir, recs, fresh_dir)
     tmp = out.with_suffix(".md.tmp")
     tmp.write_text(text)
     tmp.replace(out)

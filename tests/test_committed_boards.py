@@ -12,6 +12,7 @@ pytestmark = pytest.mark.slow  # board regeneration from every committed record:
 
 ROOT = Path(__file__).resolve().parent.parent
 RECORDS = "records/quick"
+FRESH = "records/untouched"  # the report's seeds-no-choice-used section
 
 
 def _bench(*args: str) -> None:
@@ -27,7 +28,7 @@ def test_leaderboards_regenerate_from_the_committed_records(tmp_path):
 
 
 def test_report_regenerates_from_the_committed_records(tmp_path):
-    _bench("report", "--results", RECORDS, "--out", str(tmp_path))
+    _bench("report", "--results", RECORDS, "--out", str(tmp_path), "--fresh", FRESH)
     committed = ROOT / "leaderboards" / "report"
     assert (tmp_path / "report.md").read_text() == (committed / "report.md").read_text()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in committed.iterdir())

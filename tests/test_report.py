@@ -98,3 +98,27 @@ def test_observational_envs_get_their_caveat_under_the_modes_table():
     assert caveat.startswith("Caveat: `bipedal-hardcore`'s modes are observational") and blank == ""
     assert "`paper-envs` rows include it" in caveat
     assert report.observational_caveat({"pointmass", "lidar-racing"}) == []
+
+
+def test_fresh_seeds_sit_beside_the_boards_rows(results, tmp_path, capsys):
+    """A configuration run on seeds no choice used gets its row beside the board's (same config id,
+    whatever the label); a row with no fresh runs, or a fresh run of another config, gets none."""
+    from test_plots import record
+
+    fresh = tmp_path / "untouched"
+    for seed, score in ((100, 0.5), (101, 0.7)):
+        records.append(record("hmm", "pointmass", seed, metrics={"levenshtein_accuracy": score}), fresh)
+    records.append(record("hmm", "pointmass", 100, settings="other", metrics={"levenshtein_accuracy": 0.1}), fresh)
+    table = leaderboard.table("modes", results)
+    lines = report.fresh_seeds(table, fresh)
+    rows = [line for line in lines if line.startswith("| pointmass")]
+    assert len(rows) == 1 and rows[0].startswith("| pointmass | hmm |  | default | 3 |")
+    board = table[(table["env"] == "pointmass") & (table["method"] == "hmm") & (table["settings"] == "default")]
+    mean = float(board["levenshtein_accuracy_mean"].iloc[0])
+    assert rows[0].endswith(f"| 2 | 0.600 | 0.600 | 0.500 | 0.700 | {0.6 - mean:.3f} |")
+    assert report.fresh_seeds(table[table["method"] == "oracle"], fresh) == []
+    out = tmp_path / "report"
+    assert main(["report", "--results", str(results), "--out", str(out), "--fresh", str(fresh)]) == 0
+    assert "### Seeds no choice used" in (out / "report.md").read_text()
+    assert main(["report", "--results", str(results), "--out", str(out), "--fresh", str(tmp_path / "none")]) == 2
+    assert "--fresh" in capsys.readouterr().err
