@@ -24,6 +24,17 @@ from bench.episode import Episode, ModeDataset, transition_features
 from methods.base import ModeMethod
 
 
+def stay_where_empty(model: GaussianHMM) -> None:
+    """EM can leave a state unoccupied, its row of ``transmat_`` all zero (bipedal-hardcore seed 103, diagonal
+    covariances), which hmmlearn's ``score`` then refuses; such a state gets a self-loop: EM gave it no
+    occupancy, so its row changes no path the fitted model weighs."""
+    empty = model.transmat_.sum(axis=1) == 0
+    if empty.any():
+        transmat = model.transmat_.copy()
+        transmat[empty] = np.eye(len(transmat))[empty]
+        model.transmat_ = transmat
+
+
 class HMMModes(ModeMethod):
     """hmmlearn ``GaussianHMM`` on standardised transition features."""
 
@@ -88,6 +99,7 @@ class HMMModes(ModeMethod):
                 min_covar=1e-3,
             )
             model.fit(x, lengths)
+            stay_where_empty(model)
             score = float(model.score(x, lengths))
             scores.append(score)
             if score > best_score:

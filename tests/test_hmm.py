@@ -36,3 +36,23 @@ def test_filter_is_causal_and_ends_at_the_smoothed_posterior(toy_fit):
 def test_unknown_decoder_is_rejected():
     with pytest.raises(ValueError, match="decode"):
         HMMModes(decode="smooth").fit(ModeDataset([], [], 2, "toy-switching"))
+
+
+def test_an_unoccupied_state_gets_a_self_loop_and_the_model_scores():
+    """hmmlearn refuses a transmat_ row of zeros (EM's unoccupied state); the repair makes it a self-loop
+    and leaves every other row as it was."""
+    from hmmlearn.hmm import GaussianHMM
+
+    from methods.hmm import stay_where_empty
+
+    model = GaussianHMM(n_components=3, covariance_type="diag")
+    model.startprob_ = np.array([0.5, 0.0, 0.5])
+    model.transmat_ = np.array([[0.9, 0.0, 0.1], [0.0, 0.0, 0.0], [0.2, 0.0, 0.8]])
+    model.means_ = np.array([[0.0], [5.0], [-3.0]])
+    model.covars_ = np.ones((3, 1))
+    x = np.random.default_rng(0).standard_normal((20, 1))
+    with pytest.raises(ValueError, match="transmat_ rows must sum to 1"):
+        model.score(x)
+    stay_where_empty(model)
+    np.testing.assert_array_equal(model.transmat_, [[0.9, 0.0, 0.1], [0.0, 1.0, 0.0], [0.2, 0.0, 0.8]])
+    assert np.isfinite(model.score(x))
