@@ -1,6 +1,7 @@
 """``bench report``: a Markdown report of a results folder: the leaderboards as tables, the
-stage diagnostics of ``bench.stages``, the figures of ``bench.plots``, failed runs and
-provenance (commits, package versions, profiles, seeds, wall time).
+stage diagnostics of ``bench.stages``, with ``--fresh`` each modes row beside its runs on seeds no
+choice used (``fresh_seeds``), the figures of ``bench.plots``, failed runs and provenance
+(commits, package versions, profiles, seeds, wall time).
 
 Everything is read from the records, nothing from the clock or the machine, so the same
 records give the same bytes (``report.md``; the figures beside it).
