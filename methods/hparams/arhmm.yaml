@@ -10,9 +10,11 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   n_restarts: {type: int, low: 1, high: 4}
   lags: {type: int, low: 1, high: 6}  # the autoregression's order
 salamander:
-  # bench tune: study arhmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8653
-  kappa: 43.11710058685489
-  num_em_iters: 54
+  # bench tune: study records/tune/v2/arhmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8872
+  kappa: 2.511656540952971
+  lags: 2
+  n_restarts: 2
+  num_em_iters: 21
 lidar-racing:
   # bench tune: study records/tune/v2/arhmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4627
   kappa: 104.62269501829459

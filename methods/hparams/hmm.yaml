@@ -26,7 +26,10 @@ bipedal-hardcore:
   n_iter: 69
   n_restarts: 1
 salamander:
-  # bench tune: study hmm-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8273 (the code's defaults)
+  # bench tune: study records/tune/v2/hmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8347
+  include_obs: false
+  n_iter: 142
+  n_restarts: 1
 cheetah-terrain:
   # bench tune: study records/tune/v2/hmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3673
   n_iter: 20
