@@ -168,6 +168,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     seeds = tuple(args.seed) if args.seed else \
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
+    if args.confirm_seed and not args.confirm:
+        raise UsageError("--confirm-seed needs --confirm K")
+    tune.check_confirm(args.confirm, seeds, tuple(args.confirm_seed))  # before the first trial of any study
     check_execution(args)
     for method in args.method:  # validate everything before the first trial
         suite.methods().spec(method)
@@ -176,13 +179,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         suite.envs().spec(env)
     results = [tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
                          progress=lambda line: print(line, flush=True), executor=args.executor,
-                         workers=args.workers)
+                         workers=args.workers, confirm=args.confirm, confirm_seeds=tuple(args.confirm_seed))
                for env in args.env for method in args.method]
     # Written once every study has run: a YAML edited mid-call would make the later trials' records dirty.
     for result in results:
         where = "not written (--no-write)" if args.no_write else f"written to {tune.write_best(result)}"
+        kept = f"; confirmed: kept trial {result.chosen_trial}" if result.confirm_seeds else ""
         print(f"{result.method} {result.env}: best {tune.OBJECTIVE} {result.best_value:.4f} over "
-              f"{result.n_trials} trials {json.dumps(result.best_params)}; {where}")
+              f"{result.n_trials} trials{kept} {json.dumps(result.best_params)}; {where}")
     return 0
 
 
@@ -354,6 +358,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-write", action="store_true", help="report the best values without editing the YAML")
     p.add_argument("--workers", type=int, default=1, help="a trial's seeds run this many at once (default 1)")
     p.add_argument("--executor", default="local", help="local (default) or ray")
+    p.add_argument("--confirm", type=int, default=0, metavar="K",
+                   help="re-score the K best trials and trial 0 on further dev seeds; keep the best mean over all")
+    p.add_argument("--confirm-seed", type=int, action="append", default=[],
+                   help="a confirmation seed >= 1000 (repeatable; default the 3 dev seeds above the study's)")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")

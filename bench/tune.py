@@ -22,6 +22,11 @@ before; ``workers`` runs a trial's seeds in parallel through an executor (``benc
 The best values are written into the method's YAML under the env, with a comment naming the
 study (trials, seeds, best value); values equal to the code's defaults are dropped there, as
 the YAMLs hold only what differs.
+
+Two dev seeds score a trial noisily (a seed's accuracy spreads by 0.05-0.10 on the paper's envs),
+so the study's best is partly the luckiest draw. ``confirm=K`` re-scores the K best trials and
+trial 0 on further dev seeds (``confirm_seeds``, by default the next ones up) and keeps the one
+of best mean over all its seeds: the study still proposes, the confirmation chooses.
 """
 
 from __future__ import annotations
@@ -58,11 +63,22 @@ class StudyResult:
     best_value: float
     best_params: dict[str, Any]
     path: Path
+    # The confirmation (``confirm``): its seeds, each candidate's (trial number, mean over every
+    # seed), and the trial kept; empty when the study's best was taken as it stands.
+    confirm_seeds: tuple[int, ...] = ()
+    confirmed: tuple[tuple[int, float], ...] = ()
+    chosen_trial: int | None = None
 
     def comment(self) -> str:
         seeds = ", ".join(map(str, self.seeds))
-        return (f"bench tune: study {_shown(self.path)}, {self.n_trials} trials, {self.profile} profile, "
+        text = (f"bench tune: study {_shown(self.path)}, {self.n_trials} trials, {self.profile} profile, "
                 f"dev seeds {seeds}, best mean {OBJECTIVE} {self.best_value:.4f}")
+        if self.confirm_seeds:
+            kept = dict(self.confirmed)[self.chosen_trial]
+            text += (f"; confirmed on dev seeds {', '.join(map(str, self.confirm_seeds))}: trials "
+                     f"{', '.join(str(n) for n, _ in self.confirmed)}, kept trial {self.chosen_trial} "
+                     f"(mean over {len(self.seeds) + len(self.confirm_seeds)} seeds {kept:.4f})")
+        return text
 
 
 def _shown(path: Path) -> str:
@@ -156,6 +172,38 @@ def make_sampler(study_name: str, n_trials: int, n_done: int) -> Any:
     return optuna.samplers.TPESampler(seed=sampler_seed(study_name, n_done), n_startup_trials=startup_trials(n_trials))
 
 
+def confirm_seeds_after(seeds: tuple[int, ...], n: int) -> tuple[int, ...]:
+    """The ``n`` development seeds right above the study's: its confirmation's default."""
+    return tuple(range(max(seeds) + 1, max(seeds) + 1 + n))
+
+
+def check_confirm(confirm: int, seeds: tuple[int, ...], confirm_seeds: tuple[int, ...]) -> tuple[int, ...]:
+    """The confirmation's seeds (none without ``confirm``), checked: dev seeds, none of the study's."""
+    if confirm < 0:
+        raise ValueError("--confirm must be at least 0")
+    if not confirm:
+        return ()
+    confirm_seeds = confirm_seeds or confirm_seeds_after(seeds, 3)
+    check_dev_seeds(confirm_seeds)
+    if set(confirm_seeds) & set(seeds):
+        raise ValueError(f"confirmation seeds must differ from the study's {list(seeds)}")
+    return confirm_seeds
+
+
+def confirm_candidates(trials: list[Any], k: int) -> list[Any]:
+    """The ``k`` best finished trials of distinct values (ties: the earlier), and trial 0 (the
+    configuration the method ran with) where it is not among them, in trial order."""
+    ranked = sorted(trials, key=lambda t: (-t.value, t.number))
+    picked: list[Any] = []
+    for t in ranked:
+        if len(picked) < k and all(t.params != p.params for p in picked):
+            picked.append(t)
+    first = next((t for t in trials if t.number == 0), None)
+    if first is not None and all(first.params != p.params for p in picked):
+        picked.append(first)
+    return sorted(picked, key=lambda t: t.number)
+
+
 def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
     return Path(studies_dir) / f"{method}-{env}-{profile}.journal"
 
@@ -176,9 +224,12 @@ def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: 
 
 def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tuple[int, ...] = DEV_SEEDS,
          results: str | Path = "results/tune", studies: str | Path = "studies",
-         progress: Callable[[str], None] | None = None, executor: str = "local", workers: int = 1) -> StudyResult:
+         progress: Callable[[str], None] | None = None, executor: str = "local", workers: int = 1,
+         confirm: int = 0, confirm_seeds: tuple[int, ...] = ()) -> StudyResult:
     """Run (or resume) the study until it holds ``n_trials`` finished trials. Trials run one after
-    another (each proposal learns from the last); ``workers`` > 1 runs a trial's seeds in parallel."""
+    another (each proposal learns from the last); ``workers`` > 1 runs a trial's seeds in parallel.
+    ``confirm`` > 0 re-scores the best trials on ``confirm_seeds`` (default: the next 3 dev seeds)
+    and keeps the best mean over all seeds (module doc)."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -187,6 +238,7 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
         raise ValueError("--trials must be at least 1")
     seeds = tuple(seeds)
     check_dev_seeds(seeds)
+    confirm_seeds = check_confirm(confirm, seeds, tuple(confirm_seeds))
     suite.envs().spec(env)
     space = search_space(method)
     path = study_path(studies, method, env, profile)
@@ -229,7 +281,20 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
         study.optimize(objective, n_trials=n_trials - len(finished))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     best = study.best_trial
-    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(best.params), path)
+    if not confirm:
+        return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(best.params), path)
+    n_all = len(seeds) + len(confirm_seeds)
+    confirmed = []
+    for t in confirm_candidates(finished, confirm):
+        extra, _ = _score(method, env, profile, confirm_seeds, dict(t.params), results, executor, workers)
+        confirmed.append((t.number, (t.value * len(seeds) + extra * len(confirm_seeds)) / n_all))
+        if progress:
+            progress(f"{method} {env} confirm trial {t.number}: {OBJECTIVE} {extra:.4f} on "
+                     f"{list(confirm_seeds)}, {confirmed[-1][1]:.4f} over {n_all} seeds")
+    chosen = max(confirmed, key=lambda c: c[1])[0]  # max keeps the first of equals: the earlier trial
+    kept = next(t for t in finished if t.number == chosen)
+    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(kept.params), path,
+                       confirm_seeds, tuple(confirmed), chosen)
 
 
 def _dump(value: Any) -> str:

@@ -120,7 +120,8 @@ def test_cli_writes_the_yaml_only_after_every_study_of_the_call(tmp_path, hmm_ya
     """A YAML edited between two studies of one call would make the later trials' records dirty."""
     seen = []
 
-    def fake(method, env, n_trials, profile, seeds, results, studies, progress=None, executor="local", workers=1):
+    def fake(method, env, n_trials, profile, seeds, results, studies, progress=None, executor="local", workers=1,
+             **confirmation):
         seen.append(hmm_yaml.read_text())
         return tune.StudyResult(method, env, profile, n_trials, tuple(seeds), 0.5, {"n_iter": 33},
                                 tmp_path / f"{method}-{env}.journal")
@@ -219,3 +220,55 @@ def test_the_yaml_comment_names_a_journal_inside_the_checkout_by_its_path(tmp_pa
     inside = tune.SOURCE_ROOT / "records" / "tune" / "v2" / "hmm-pointmass-quick.journal"
     assert tune._shown(inside) == "records/tune/v2/hmm-pointmass-quick.journal"
     assert tune._shown(tmp_path / "hmm-pointmass-quick.journal") == "hmm-pointmass-quick.journal"
+
+
+def test_confirm_candidates_are_the_best_distinct_trials_and_trial_0():
+    from types import SimpleNamespace as T
+
+    trials = [T(number=0, value=0.5, params={"a": 0}), T(number=1, value=0.9, params={"a": 1}),
+              T(number=2, value=0.9, params={"a": 1}), T(number=3, value=0.8, params={"a": 3}),
+              T(number=4, value=0.7, params={"a": 4})]
+    assert [t.number for t in tune.confirm_candidates(trials, 2)] == [0, 1, 3]  # trial 2 repeats trial 1
+    assert [t.number for t in tune.confirm_candidates(trials[:2], 3)] == [0, 1]
+    assert tune.confirm_seeds_after((1000, 1001), 3) == (1002, 1003, 1004)
+
+
+def test_the_confirmation_keeps_the_best_mean_over_every_seed(tmp_path, hmm_yaml, monkeypatch):
+    """The study's best on its two seeds is partly luck: re-scored on three more, another trial can
+    lead, and the confirmation keeps it (the YAML and the comment say which)."""
+    calls = []
+
+    def fake_score(method, env, profile, seeds, values, results, executor="local", workers=1):
+        calls.append((tuple(seeds), values["n_iter"]))
+        lucky = values["n_iter"] % 7 / 7  # the study's seeds favour one pattern, the others another
+        return (lucky if seeds == (1000, 1001) else 1 - lucky), []
+
+    monkeypatch.setattr(tune, "_score", fake_score)
+    lines = []
+    result = tune.tune("hmm", "toy-switching", 5, "smoke", (1000, 1001), tmp_path / "r", tmp_path / "s",
+                       progress=lines.append, confirm=2)
+    study_runs = [n for seeds, n in calls if seeds == (1000, 1001)]
+    rescored = [n for seeds, n in calls if seeds == (1002, 1003, 1004)]
+    ranked = sorted(range(5), key=lambda i: (-(study_runs[i] % 7), i))
+    assert len(study_runs) == 5 and set(rescored) == {study_runs[i] for i in (*ranked[:2], 0)}  # 2 best, trial 0
+    means = {n: (2 * (n % 7 / 7) + 3 * (1 - n % 7 / 7)) / 5 for n in rescored}
+    assert result.best_params["n_iter"] == max(means, key=means.get) != max(study_runs, key=lambda n: n % 7)
+    assert result.best_value == max(n % 7 / 7 for n in study_runs)  # the study's own best, as before
+    assert dict(result.confirmed)[result.chosen_trial] == pytest.approx(max(means.values()))
+    assert "kept trial" in result.comment() and "dev seeds 1002, 1003, 1004" in result.comment()
+    assert sum("confirm trial" in line for line in lines) == len(rescored)
+    unconfirmed = tune.tune("hmm", "toy-switching", 5, "smoke", (1000, 1001), tmp_path / "r", tmp_path / "s")
+    assert unconfirmed.best_params["n_iter"] == max(study_runs, key=lambda n: n % 7 / 7)
+    assert "kept trial" not in unconfirmed.comment()
+
+
+def test_confirmation_seeds_are_checked_before_any_trial(tmp_path, capsys):
+    for bad, message in ((["--confirm", "2", "--confirm-seed", "1001", "--confirm-seed", "1002"], "must differ"),
+                         (["--confirm", "2", "--confirm-seed", "5", "--confirm-seed", "1002"], "development seeds"),
+                         (["--confirm-seed", "1002"], "needs --confirm"),
+                         (["--confirm", "-1"], "at least 0")):
+        assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--studies",
+                     str(tmp_path), *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    assert not list(tmp_path.iterdir())
