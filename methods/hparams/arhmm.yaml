@@ -10,7 +10,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   n_restarts: {type: int, low: 1, high: 4}
   lags: {type: int, low: 1, high: 6}  # the autoregression's order
 salamander:
-  # bench tune: study records/tune/v2/arhmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8872
+  # bench tune: study records/tune/v2/arhmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8872; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 10, 11, kept trial 11 (mean over 5 seeds 0.8381)
   kappa: 2.511656540952971
   lags: 2
   n_restarts: 2
@@ -28,7 +28,7 @@ bipedal-hardcore:
   n_restarts: 1
   num_em_iters: 76
 cheetah-terrain:
-  # bench tune: study records/tune/v2/arhmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5063
+  # bench tune: study records/tune/v2/arhmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5063; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 8, 11, kept trial 11 (mean over 5 seeds 0.4837)
   kappa: 954.1545751687861
   lags: 4
   n_restarts: 1
@@ -43,7 +43,7 @@ smoke:
   n_restarts: 1
   num_em_iters: 10
 pointmass:
-  # bench tune: study records/tune/v2/arhmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9958
+  # bench tune: study records/tune/v2/arhmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9958; confirmed on dev seeds 1002, 1003, 1004: trials 0, 3, 5, 9, kept trial 9 (mean over 5 seeds 0.8259)
   kappa: 350.87427670113175
   lags: 2
   n_restarts: 1

@@ -1,6 +1,8 @@
 # Per-env hyperparameters of HMMModes (methods/hmm.py) that differ from its code defaults.
 pointmass:
-  # bench tune: study records/tune/v2/hmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9970
+  # bench tune: study records/tune/v2/hmm-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9970; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 9, kept trial 4 (mean over 5 seeds 0.8370)
+  n_iter: 45
+  n_restarts: 5
   # Positions and the goal vector carry no dynamics; with them EM splits the map by place
   # (quick, seeds 1-2: 0.41 / 0.39 levenshtein accuracy with all dims, 0.99 / 0.99 with the
   # velocities, the env's dynamics_dims).
@@ -26,11 +28,8 @@ bipedal-hardcore:
   n_iter: 69
   n_restarts: 1
 salamander:
-  # bench tune: study records/tune/v2/hmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8347
-  include_obs: false
-  n_iter: 142
-  n_restarts: 1
+  # bench tune: study records/tune/v2/hmm-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8347; confirmed on dev seeds 1002, 1003, 1004: trials 0, 3, 4, 11, kept trial 0 (mean over 5 seeds 0.8319)
 cheetah-terrain:
-  # bench tune: study records/tune/v2/hmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3673
+  # bench tune: study records/tune/v2/hmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3673; confirmed on dev seeds 1002, 1003, 1004: trials 0, 1, 3, 10, kept trial 10 (mean over 5 seeds 0.3748)
   n_iter: 20
   n_restarts: 2
