@@ -16,17 +16,17 @@ salamander:
   n_restarts: 2
   num_em_iters: 21
 lidar-racing:
-  # bench tune: study records/tune/v2/arhmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4627
-  kappa: 104.62269501829459
-  lags: 6
+  # bench tune: study records/tune/v2/arhmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4627; confirmed on dev seeds 1002, 1003, 1004: trials 0, 8, 10, 11, kept trial 8 (mean over 5 seeds 0.4897)
+  kappa: 480.59574705348183
+  lags: 5
   n_restarts: 1
-  num_em_iters: 55
+  num_em_iters: 66
 bipedal-hardcore:
-  # bench tune: study records/tune/v2/arhmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4644
-  kappa: 861.7450981764372
+  # bench tune: study records/tune/v2/arhmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4644; confirmed on dev seeds 1002, 1003, 1004: trials 0, 5, 6, 11, kept trial 11 (mean over 5 seeds 0.4691)
+  kappa: 684.5232438600044
   lags: 6
   n_restarts: 1
-  num_em_iters: 76
+  num_em_iters: 45
 cheetah-terrain:
   # bench tune: study records/tune/v2/arhmm-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5063; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 8, 11, kept trial 11 (mean over 5 seeds 0.4837)
   kappa: 954.1545751687861

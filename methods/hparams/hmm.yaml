@@ -17,12 +17,12 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   n_restarts: {type: int, low: 1, high: 5}
   include_obs: {type: categorical, choices: [true, false]}
 lidar-racing:
-  # bench tune: study records/tune/v2/hmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4397
-  covariance_type: diag
-  n_iter: 27
+  # bench tune: study records/tune/v2/hmm-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4397; confirmed on dev seeds 1002, 1003, 1004: trials 0, 1, 7, kept trial 1 (mean over 5 seeds 0.4795)
+  include_obs: false
+  n_iter: 25
   n_restarts: 5
 bipedal-hardcore:
-  # bench tune: study records/tune/v2/hmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4963
+  # bench tune: study records/tune/v2/hmm-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4963; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 10, 11, kept trial 10 (mean over 5 seeds 0.4827)
   covariance_type: diag
   include_obs: false
   n_iter: 69

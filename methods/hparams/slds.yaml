@@ -6,8 +6,10 @@ default:
   max_train_steps: 20000
   max_fit_seconds: 420.0
 pointmass:
-  n_restarts: 2
-  num_iters: 15
+  # bench tune: study records/tune/v2/slds-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8774; confirmed on dev seeds 1002, 1003, 1004: trials 0, 9, 10, 11, kept trial 11 (mean over 5 seeds 0.9226)
+  emission_variance: 0.0016439639490027165
+  latent_dim: 4
+  num_iters: 38
   max_fit_seconds: 600.0
 salamander:
   # bench tune: study slds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.7402
