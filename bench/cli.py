@@ -168,8 +168,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
     seeds = tuple(args.seed) if args.seed else \
         tuple(range(tune.DEV_SEED_START, tune.DEV_SEED_START + (args.dev_seeds or len(tune.DEV_SEEDS))))
     tune.check_dev_seeds(seeds)
-    if args.confirm_seed and not args.confirm:
-        raise UsageError("--confirm-seed needs --confirm K")
     tune.check_confirm(args.confirm, seeds, tuple(args.confirm_seed))  # before the first trial of any study
     check_execution(args)
     for method in args.method:  # validate everything before the first trial

@@ -49,6 +49,7 @@ SEARCH_SPACE = "search_space"  # the YAML section; never an env id
 DEV_SEED_START = 1000
 DEV_SEEDS = (1000, 1001)
 MIN_DEV_SEEDS = 2  # a trial's objective is a mean over at least this many seeds
+CONFIRM_SEEDS = 3  # the confirmation's default seeds: this many above the study's
 OBJECTIVE = "levenshtein_accuracy"
 TYPES = ("int", "float", "categorical")
 
@@ -181,9 +182,11 @@ def check_confirm(confirm: int, seeds: tuple[int, ...], confirm_seeds: tuple[int
     """The confirmation's seeds (none without ``confirm``), checked: dev seeds, none of the study's."""
     if confirm < 0:
         raise ValueError("--confirm must be at least 0")
+    if confirm_seeds and not confirm:
+        raise ValueError("--confirm-seed needs --confirm K")
     if not confirm:
         return ()
-    confirm_seeds = confirm_seeds or confirm_seeds_after(seeds, 3)
+    confirm_seeds = confirm_seeds or confirm_seeds_after(seeds, CONFIRM_SEEDS)
     check_dev_seeds(confirm_seeds)
     if set(confirm_seeds) & set(seeds):
         raise ValueError(f"confirmation seeds must differ from the study's {list(seeds)}")
