@@ -4,7 +4,8 @@ Rows never mix profiles or configurations; only ``ok`` runs count. ``config`` ha
 hyperparameters (``hparams.canonical``: one recorded before a hyperparameter was added and one
 recorded with it at the value that reproduces the earlier runs are one configuration) and
 ``settings`` is the label stored in the records (what differed from the defaults when the run was
-made: ``settings_labels``), so a later tuning does not relabel a row; ``preset`` the preset a run
+made: ``settings_labels``; of two configurations that both ran as ``default``, the one the YAML
+resolves to now keeps it); ``preset`` the preset a run
 was made with, or for a run made with ``--set`` before the preset was named, the preset whose
 hyperparameters it ran (``row_preset``).
 """
@@ -101,12 +102,13 @@ def row_key(record: records.RunRecord, named: dict[str, str] | None) -> tuple:
 
 def settings_labels(recs: Sequence[records.RunRecord],
                     named: dict[str, str] | None = None) -> dict[tuple, str]:
-    """Each row's ``settings`` label, from the records alone: the label stored in the row's newest
+    """Each row's ``settings`` label, from the records: the label stored in the row's newest
     record (what differed from the defaults when it ran; ``?`` where none was stored). A tuning
-    moves the defaults, so two configurations can both have run as ``default``: the newest keeps
-    the label and each older one reads ``<label>@<commit>`` (the commit of its newest record; its
-    config id where two share that commit); a row whose every run failed counts as older than any
-    that has an ok run. Keys are ``row_key``s; ``named``: ``row_preset``'s cache."""
+    moves the defaults, so two configurations can both have run as ``default``: the one the method
+    resolves to now (``_current_config``: a confirmation can put back an older one) keeps the
+    label, else the newest, and each other one reads ``<label>@<commit>`` (the commit of its
+    newest record; its config id where two share that commit); a row whose every run failed counts
+    as older than any that has an ok run. Keys are ``row_key``s; ``named``: ``row_preset``'s cache."""
     newest: dict[tuple, records.RunRecord] = {}
     for r in recs:
         key = row_key(r, named)
@@ -118,12 +120,32 @@ def settings_labels(recs: Sequence[records.RunRecord],
     for key, label in out.items():
         sharing[(*key[:4], key[5], label)].append(key)
     for keys in sharing.values():
-        older = sorted(keys, key=lambda k: (newest[k].status == "ok", newest[k].started_at, k[4]))[:-1]
+        if len(keys) == 1:
+            continue
+        current = _current_config(newest[keys[0]], keys[0][5])
+
+        def rank(k: tuple) -> tuple:
+            return k[4] == current, newest[k].status == "ok", newest[k].started_at, k[4]
+
+        older = sorted(keys, key=rank)[:-1]
         commits = [newest[k].git_commit[:7] for k in older]
         for key, commit in zip(older, commits, strict=True):
             tag = commit if commit and commits.count(commit) == 1 else key[4]
             out[key] = f"{out[key]}@{tag}"
     return out
+
+
+def _current_config(record: records.RunRecord, preset: str) -> str:
+    """The config id a run of ``record``'s method, env, task and profile with ``preset`` resolves
+    to now (the YAML as committed), or ``""`` for a method, env or preset no longer there."""
+    if record.method not in suite.methods() or record.env not in suite.envs():
+        return ""
+    try:
+        params = hparams.run_params(record.method, record.env, task=record.task, preset=preset,
+                                    profile=record.profile)
+    except ValueError:
+        return ""
+    return config_hash(hparams.canonical(record.method, hparams.as_recorded(params)))
 
 
 def row_preset(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:

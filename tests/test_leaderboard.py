@@ -246,9 +246,9 @@ def test_records_before_and_after_an_added_param_share_a_row(tmp_path):
 
 def test_rows_keep_their_stored_labels_across_a_tuning(tmp_path, monkeypatch):
     """A run made before ``bench tune`` moved hmm's lidar-racing values ran as ``default`` then and
-    keeps that label (the board reads records only, so editing the YAML relabels nothing); of two
-    configurations that both ran as ``default``, the newest keeps it and the older is tagged with
-    its commit, or with its config id where two older ones share a commit."""
+    keeps that label where it is the only one; of two configurations that both ran as ``default``,
+    the one the YAML resolves to now keeps it (else the newest) and the other is tagged with its
+    commit, or with its config id where two others share a commit."""
     spec = suite.methods().spec("hmm")
     copy = tmp_path / "hmm.yaml"
     shutil.copy(spec.hparams_file, copy)
@@ -271,7 +271,13 @@ def test_rows_keep_their_stored_labels_across_a_tuning(tmp_path, monkeypatch):
     assert set(board.index) == {"default", "default@aaaaaaa", "n_iter=40"}
     assert board.loc["default", "levenshtein_accuracy_mean"] == pytest.approx(0.5)
     assert board.loc["default@aaaaaaa", "levenshtein_accuracy_mean"] == pytest.approx(0.4)
-    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {}}))  # the tuning undone: nothing moves
+    # The tuning undone (as a confirmation that keeps the earlier configuration does): the older
+    # configuration is what a run resolves to again and takes the label back from the newer one.
+    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {}}))
+    undone = table("modes", results).set_index("settings")
+    assert set(undone.index) == {"default", "default@bbbbbbb", "n_iter=40"}
+    assert undone.loc["default", "levenshtein_accuracy_mean"] == pytest.approx(0.4)
+    copy.write_text(yaml.safe_dump({**table_, "lidar-racing": {"covariance_type": "diag", "n_iter": 27}}))
     assert table("modes", results).set_index("settings").index.equals(board.index)
     # A third configuration run as default at the first one's commit: the two older ones are told
     # apart by their config ids.
