@@ -16,6 +16,7 @@ from bench.data import collect
 from bench.hparams import HParamError, parse_overrides
 from bench.registry import UnknownIdError
 from bench.specs import CAPABILITIES, check_profile, check_seeds
+from bench.tune import CONFIRM_SEEDS
 
 DEFAULT_RESULTS = str(paths.results_dir())  # $MODEBENCH_RESULTS or ./results
 HEADLINE = {"modes": "levenshtein_accuracy", "control": "final_eval_return"}  # printed per finished run
@@ -359,7 +360,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--confirm", type=int, default=0, metavar="K",
                    help="re-score the K best trials and trial 0 on further dev seeds; keep the best mean over all")
     p.add_argument("--confirm-seed", type=int, action="append", default=[],
-                   help="a confirmation seed >= 1000 (repeatable; default the 3 dev seeds above the study's)")
+                   help=f"a confirmation seed >= 1000 (repeatable; default the {CONFIRM_SEEDS} dev seeds above "
+                   "the study's)")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")

@@ -123,11 +123,8 @@ def settings_labels(recs: Sequence[records.RunRecord],
         if len(keys) == 1:
             continue
         current = _current_config(newest[keys[0]], keys[0][5])
-
-        def rank(k: tuple) -> tuple:
-            return k[4] == current, newest[k].status == "ok", newest[k].started_at, k[4]
-
-        older = sorted(keys, key=rank)[:-1]
+        older = sorted(keys, key=lambda k, c=current: (k[4] == c, newest[k].status == "ok",
+                                                        newest[k].started_at, k[4]))[:-1]
         commits = [newest[k].git_commit[:7] for k in older]
         for key, commit in zip(older, commits, strict=True):
             tag = commit if commit and commits.count(commit) == 1 else key[4]
