@@ -72,6 +72,21 @@ presets:
     eq1_epochs: 60.0
     primitive_epochs: 40.0
     z_dim: 2
+  dynamics-restarts:
+    # dynamics-focus with 16 restarts: its failures on lidar-racing are Eq. 1 initialisations that hard EM
+    # cannot escape (methods/swmpo/NOTES.md, n_restarts), and the restart of lowest error is kept from twice
+    # as many. Chosen on dev seeds (quick, records/dev): 1000 / 1001 / 1003 / 1004 at 0.939 / 0.993 / 0.897 /
+    # 0.961 (mean 0.948) against dynamics-focus's 0.761 / 0.915 / 0.897 / 0.992 (0.891), at ~2x the time a run.
+    obs_dims: dynamics
+    error_dims: dynamics
+    n_restarts: 16
+    refine_rounds: 8
+    synthesis_data: all
+    beta: 0.001
+    eps_quantile: 0.05
+    eq1_epochs: 60.0
+    primitive_epochs: 40.0
+    z_dim: 2
   residual-sticky:
     # Stage 2 clusters a monolithic model's windowed residuals instead of Eq. 1's soft modes, one
     # re-partition by the primitives' windowed errors, decoded by a sticky chain.
@@ -94,7 +109,7 @@ presets:
     error_dims: dynamics
 # Each env's best known configuration (bench run --preset best); the leaderboard's rows show the numbers.
 best:
-  lidar-racing: dynamics-focus
+  lidar-racing: dynamics-restarts
   salamander: residual-sticky
   # Chosen on dev seeds 1000-1002 (records/dev, quick): residual-sticky 0.978 mean levenshtein accuracy,
   # residual with the same sticky decoder (switch_rate 0.01, viterbi_temperature 0.1) 0.978, residual
