@@ -142,7 +142,7 @@ def _current_config(record: records.RunRecord, preset: str) -> str:
                                     profile=record.profile)
     except ValueError:
         return ""
-    return config_hash(hparams.canonical(record.method, hparams.as_recorded(params)))
+    return config_hash(hparams.as_recorded(params))  # run_params is canonical already
 
 
 def row_preset(record: records.RunRecord, cache: dict[str, str] | None = None) -> str:
