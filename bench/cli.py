@@ -255,10 +255,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     results_dir(args.results)
     if args.fresh is not None:
-        from bench import records
-
-        if not records.load(results_dir(args.fresh, "--fresh")):
-            raise UsageError(f"--fresh: no records in {records.records_path(args.fresh)}")
+        results_dir(args.fresh, "--fresh")
     out = report.write(args.results, args.out or report.REPORT_DIR, args.fresh)
     print(f"wrote {out}")
     return 0

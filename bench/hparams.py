@@ -34,6 +34,7 @@ every resolved value, so a bad one fails before any run.
 
 from __future__ import annotations
 
+import copy
 import functools
 import inspect
 import json
@@ -166,11 +167,18 @@ def method_class(method_id: str) -> type:
     return load_entry_point(suite.methods().spec(method_id).entry_point)
 
 
+@functools.lru_cache(maxsize=64)
+def _parse(text: str) -> dict[str, Any]:
+    return yaml.safe_load(text) or {}
+
+
 def _table(method_id: str) -> tuple[str, dict[str, Any]]:
     path = suite.methods().spec(method_id).hparams_file
     if path is None or not Path(path).exists():
         return f"{method_id} hyperparameters", {}
-    return Path(path).name, yaml.safe_load(Path(path).read_text()) or {}
+    # Keyed by the file's text, so an edited YAML is read again; a board resolves thousands of
+    # records and parsing dominated it. A copy, as callers may change what they get.
+    return Path(path).name, copy.deepcopy(_parse(Path(path).read_text()))
 
 
 def presets(method_id: str) -> dict[str, dict[str, Any]]:

@@ -201,17 +201,19 @@ def aggregate(frame: pd.DataFrame, board: Board) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def table(task: str, results_dir: str | Path) -> pd.DataFrame:
+def table(task: str, results_dir: str | Path,
+          loaded: Sequence[records.RunRecord] | None = None) -> pd.DataFrame:
     """One row per (env, method, profile, config): n_seeds, mean/std of each metric over seeds,
     IQM with a 95% interval (Agarwal et al. 2021) for the board's interval metrics, the seeds
     whose runs failed (``n_failed``), whether the method is a reference, and per method one
-    aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``)."""
+    aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``). ``loaded``: the folder's
+    records where the caller has read them already."""
     board = BOARDS[task]
     headline = board.interval_metrics[0]
     columns = [*GROUP, "reference", "n_seeds", "n_failed"] \
         + [f"{k}_{s}" for k in board.metrics for s in ("mean", "std")] \
         + [f"{k}_{s}" for k in board.interval_metrics for s in ("iqm", "ci_low", "ci_high")]
-    recs = [r for r in records.load(results_dir) if r.task == task]
+    recs = [r for r in (records.load(results_dir) if loaded is None else loaded) if r.task == task]
     named: dict[str, str] = {}
     labels = settings_labels(recs, named)
 

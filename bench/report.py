@@ -164,11 +164,13 @@ def stage_diagnostics(recs: Sequence[RunRecord]) -> list[str]:
 FRESH_KEYS = ["env", "method", "profile", "config", "preset"]
 
 
-def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path) -> list[str]:
-    """The modes rows that also ran on seeds no choice used (``fresh_dir``, e.g. ``records/untouched``),
-    each row's headline beside the fresh seeds' and the difference of the means; rows are the same
-    configuration (config id and preset), whatever their settings label."""
-    fresh = leaderboard.table("modes", fresh_dir)
+def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path,
+                fresh_recs: Sequence[RunRecord] | None = None) -> list[str]:
+    """The modes rows that also ran on seeds no choice used (``fresh_dir``, e.g. ``records/untouched``;
+    ``fresh_recs``: its records, where read already), each row's headline beside the fresh seeds'
+    and the difference of the means; rows are the same configuration (config id and preset),
+    whatever their settings label."""
+    fresh = leaderboard.table("modes", fresh_dir, fresh_recs)
     metric = leaderboard.BOARDS["modes"].interval_metrics[0]
     stats = ["n_seeds", f"{metric}_mean", f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
     pick = [*FRESH_KEYS, *stats]
@@ -186,21 +188,22 @@ def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path) -> list[str]:
 
 
 def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord],
-           fresh_dir: str | Path | None = None) -> str:
-    """The report's Markdown; writes the figures into ``out_dir`` on the way. ``fresh_dir``: a
-    results folder of seeds no choice used, compared row by row (``fresh_seeds``)."""
+           fresh_dir: str | Path | None = None, fresh_recs: Sequence[RunRecord] | None = None) -> str:
+    """The report's Markdown; writes the figures into ``out_dir`` on the way. ``recs``: the
+    records of ``results_dir``; ``fresh_dir``: a results folder of seeds no choice used, compared
+    row by row (``fresh_seeds``; ``fresh_recs``: its records, where read already)."""
     out_dir = Path(out_dir)
     lines = ["# ModeBench report", "", f"Records: `{records.records_path(results_dir)}`. Tables: "
              "`bench leaderboard`'s rows (columns documented in `leaderboards/README.md`).", ""]
     for task in leaderboard.BOARDS:
-        table = leaderboard.table(task, results_dir)
+        table = leaderboard.table(task, results_dir, recs)
         if len(table):
             lines += [f"## {TITLES[task]}", "", *markdown_table(table, COLUMNS[task]), ""]
             if task == "modes":
                 lines += observational_caveat(set(table["env"]))
                 lines += stage_diagnostics(recs)
                 if fresh_dir is not None:
-                    lines += fresh_seeds(table, fresh_dir)
+                    lines += fresh_seeds(table, fresh_dir, fresh_recs)
     figures = plots.all_figures(recs, out_dir)
     if any(figures.values()):
         lines += ["## Figures", ""]
@@ -215,13 +218,17 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
 
 
 def write(results_dir: str | Path, out_dir: str | Path = REPORT_DIR, fresh_dir: str | Path | None = None) -> Path:
-    """Write ``<out_dir>/report.md`` and its figures (atomically, the Markdown last)."""
+    """Write ``<out_dir>/report.md`` and its figures (atomically, the Markdown last); a folder
+    without records, ``fresh_dir`` included, is a ValueError before anything is written."""
     recs = records.load(results_dir)
     if not recs:
         raise ValueError(f"no records in {records.records_path(results_dir)}; nothing to report")
+    fresh_recs = records.load(fresh_dir) if fresh_dir is not None else None
+    if fresh_dir is not None and not fresh_recs:
+        raise ValueError(f"--fresh: no records in {records.records_path(fresh_dir)}")
     out = Path(out_dir) / REPORT_FILE
     out.parent.mkdir(parents=True, exist_ok=True)
-    text = render(results_dir, out_dir, recs, fresh_dir)
+    text = render(results_dir, out_dir, recs, fresh_dir, fresh_recs)
     tmp = out.with_suffix(".md.tmp")
     tmp.write_text(text)
     tmp.replace(out)

@@ -47,7 +47,10 @@ def stratified_bootstrap_ci(
     n_runs, n_tasks = scores.shape
     idx = rng.integers(0, n_runs, size=(reps, n_runs, n_tasks))
     resampled = np.take_along_axis(scores[None].repeat(reps, 0), idx, axis=1)
-    estimates = np.array([aggregate(r) for r in resampled])
+    if aggregate is iqm:  # the same estimates, all replicates at once (a board makes hundreds of intervals)
+        estimates = stats.trim_mean(resampled.reshape(reps, -1), proportiontocut=0.25, axis=1)
+    else:
+        estimates = np.array([aggregate(r) for r in resampled])
     alpha = (1.0 - confidence) / 2.0
     low, high = np.quantile(estimates, [alpha, 1.0 - alpha])
     return aggregate(scores), float(low), float(high)

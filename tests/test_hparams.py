@@ -5,7 +5,7 @@ import inspect
 import pytest
 import yaml
 
-from bench import suite
+from bench import hparams, suite
 from bench.hparams import (
     HParamError,
     canonical,
@@ -55,6 +55,17 @@ def test_layers_resolve_code_default_then_yaml_default_then_env_entry_then_set(l
     other = resolve("layered", "salamander")
     assert (other["tol"], other["n_restarts"], other["covariance_type"]) == (0.5, 7, "full")
     assert resolve("layered", "toy-switching")["covariance_type"] == "diag"
+
+
+def test_an_edited_yaml_is_read_again_and_a_resolved_table_cannot_change_it(layered):
+    """The parsed YAML is cached (boards resolve thousands of records), by the file's text: an
+    edit (a tuning writing its pick) is seen at once, and what a caller changes is its own copy."""
+    assert resolve("layered", "pointmass")["tol"] == 0.25
+    hparams.presets("layered").clear()
+    hparams._table("layered")[1]["pointmass"]["tol"] = 0.75
+    assert resolve("layered", "pointmass")["tol"] == 0.25
+    layered.write_text(LAYERS.replace("tol: 0.25", "tol: 0.125"))
+    assert resolve("layered", "pointmass")["tol"] == 0.125
 
 
 def test_a_bad_yaml_entry_names_its_layer(layered):

@@ -60,3 +60,13 @@ def test_bootstrap_resamples_runs_within_each_task():
     scores = np.stack([np.zeros(6), np.ones(6)], axis=1)
     assert stats.stratified_bootstrap_ci(scores, stats.mean, reps=300) == (0.5, 0.5, 0.5)
     assert stats.median(np.array([[1.0, 5.0], [2.0, 9.0]])) == 3.5
+
+
+def test_the_batched_iqm_interval_is_the_one_replicate_by_replicate():
+    """IQM intervals are computed for all replicates at once; any other aggregate one at a time.
+    Both must give the same interval (ties included, as rounded scores have)."""
+    rng = np.random.default_rng(3)
+    for scores in (rng.random((10, 4)), np.round(rng.random((7, 1)), 1), rng.random((3, 2))):
+        batched = stats.stratified_bootstrap_ci(scores, reps=300)
+        one_by_one = stats.stratified_bootstrap_ci(scores, aggregate=lambda s: stats.iqm(s), reps=300)
+        assert batched == pytest.approx(one_by_one, abs=1e-12)
