@@ -39,3 +39,9 @@ smoke:
   n_restarts: 1
   num_iters: 5
   init_em_iters: 5
+cheetah-terrain:
+  # bench tune: study records/tune/v2/slds-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6615; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 8, 11, kept trial 7 (mean over 5 seeds 0.6638)
+  emission_variance: 0.09603979143855795
+  latent_dim: 4
+  n_restarts: 1
+  num_iters: 18
