@@ -7,6 +7,11 @@ default:
   max_train_steps: 20000
   max_fit_seconds: 420.0
 pointmass:
+  # bench tune: study records/tune/v2/rslds-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9823; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 10, 11, kept trial 10 (mean over 5 seeds 0.8785)
+  emission_variance: 0.0046775792088634815
+  latent_dim: 4
+  n_restarts: 1
+  num_iters: 40
   max_fit_seconds: 600.0
 salamander:
   # bench tune: study rslds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093
