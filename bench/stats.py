@@ -11,11 +11,13 @@ from collections.abc import Callable
 import numpy as np
 from scipy import stats
 
+IQM_TRIM = 0.25  # the share cut from each end: the interquartile mean
+
 
 def iqm(scores: np.ndarray) -> float:
     """Interquartile mean of all entries of ``(num_runs, num_tasks)`` scores: the mean of the
     middle 50%, the 25% trimmed mean."""
-    return float(stats.trim_mean(np.asarray(scores, dtype=float).ravel(), proportiontocut=0.25))
+    return float(stats.trim_mean(np.asarray(scores, dtype=float).ravel(), proportiontocut=IQM_TRIM))
 
 
 def mean(scores: np.ndarray) -> float:
@@ -48,7 +50,7 @@ def stratified_bootstrap_ci(
     idx = rng.integers(0, n_runs, size=(reps, n_runs, n_tasks))
     resampled = np.take_along_axis(scores[None].repeat(reps, 0), idx, axis=1)
     if aggregate is iqm:  # the same estimates, all replicates at once (a board makes hundreds of intervals)
-        estimates = stats.trim_mean(resampled.reshape(reps, -1), proportiontocut=0.25, axis=1)
+        estimates = stats.trim_mean(resampled.reshape(reps, -1), proportiontocut=IQM_TRIM, axis=1)
     else:
         estimates = np.array([aggregate(r) for r in resampled])
     alpha = (1.0 - confidence) / 2.0
