@@ -12,7 +12,11 @@ pointmass:
   num_iters: 38
   max_fit_seconds: 600.0
 salamander:
-  # bench tune: study slds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.7402
+  # bench tune: study records/tune/v2/slds-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.8421; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 7, 11, kept trial 4 (mean over 5 seeds 0.8075)
+  emission_variance: 0.00010844707618889973
+  latent_dim: 2
+  n_restarts: 2
+  num_iters: 11
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
   # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
   # this budget: 374-538 s a run, all ok).
