@@ -17,9 +17,9 @@ salamander:
   latent_dim: 2
   n_restarts: 2
   num_iters: 11
-  # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
-  # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
-  # this budget: 374-538 s a run, all ok).
+  # The fit budget was set for the observation-sized latent (35 dims), whose seed 0 with 420 s hit the
+  # 600 s run limit (RunTimeout) in the test posteriors; 300 s left them about 300 s (quick seeds 0-9:
+  # 374-538 s a run, all ok). With latent_dim 2 a run takes ~27 s, so it is only a safety net now.
   max_fit_seconds: 300.0
 search_space:  # bench tune (bench/tune.py); the same for every env
   num_iters: {type: int, low: 10, high: 40}
