@@ -29,10 +29,11 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
   latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
 lidar-racing:
-  # bench tune: study slds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4375
-  emission_variance: 0.013981961408994055
+  # bench tune: study records/tune/v2/slds-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6170; confirmed on dev seeds 1002, 1003, 1004: trials 0, 8, 10, 12, kept trial 10 (mean over 5 seeds 0.5422)
+  emission_variance: 0.058852110673431796
+  latent_dim: 4
   n_restarts: 2
-  num_iters: 27
+  num_iters: 10
 bipedal-hardcore:
   # bench tune: study slds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5324
   emission_variance: 0.0001043976602988657
