@@ -35,10 +35,11 @@ lidar-racing:
   n_restarts: 2
   num_iters: 10
 bipedal-hardcore:
-  # bench tune: study slds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5324
-  emission_variance: 0.0001043976602988657
-  n_restarts: 1
-  num_iters: 40
+  # bench tune: study records/tune/v2/slds-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5779; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 8, 12, kept trial 7 (mean over 5 seeds 0.4870)
+  emission_variance: 0.050548743824963466
+  latent_dim: 8
+  n_restarts: 2
+  num_iters: 11
 # Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
 smoke:
   n_restarts: 1
