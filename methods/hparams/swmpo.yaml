@@ -8,6 +8,13 @@ toy-switching:
   # (their few errors are single steps near the active layout's boundary, where the MLPs extrapolate).
   primitive_depth: 0
 pointmass:
+  # bench tune: study records/tune/v2/swmpo-pointmass-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9975; confirmed on dev seeds 1002, 1003, 1004: trials 0, 3, 7, kept trial 7 (mean over 5 seeds 0.9971)
+  beta: 0.0010354723651841776
+  eps_quantile: 0.051622739086813245
+  eq1_epochs: 96.92765410314682
+  n_restarts: 5
+  primitive_epochs: 29.45746916735228
+  z_dim: 3
   # Positions and the goal vector carry no dynamics (as for hmm); with them the primitives learn
   # each mode only where the offline layouts put it (quick, seeds 0-2, best-primitive labels on
   # the held-out layout: 0.959 mean accuracy with all dims, 0.993 with the velocities, the env's
