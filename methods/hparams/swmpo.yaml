@@ -139,6 +139,13 @@ default:
   model_update_every: 1000
   rollout_batch_size: 1600
 cheetah-terrain:
+  # bench tune: study records/tune/v2/swmpo-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6703; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 8, 9, kept trial 8 (mean over 5 seeds 0.6291)
+  beta: 0.01183068621218196
+  eps_quantile: 0.19574132382622556
+  eq1_epochs: 87.34559747907366
+  n_restarts: 5
+  primitive_epochs: 64.3335384091524
+  z_dim: 1
   # SAC's network width, control only, the same for every control method (sac.yaml), set by cost against the
   # development seeds: on seeds 1000-1002 (quick, sac, UTD 1) width 256 did better than 64 (mean AUC 95.2
   # vs 67.8, final return 162.5 vs 142.1) at 4.2x the time (525 s vs 125 s for the 3 seeds); at 256 the
