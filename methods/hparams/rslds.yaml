@@ -14,9 +14,10 @@ pointmass:
   num_iters: 40
   max_fit_seconds: 600.0
 salamander:
-  # bench tune: study rslds-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093
-  n_restarts: 2
-  num_iters: 15
+  # bench tune: study records/tune/v2/rslds-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 12, kept trial 4 (mean over 5 seeds 0.8328)
+  emission_variance: 0.00130725047139155
+  n_restarts: 3
+  num_iters: 20
   # Seed 0 with 420 s hit the 600 s run limit (RunTimeout): the test posteriors need the rest
   # (35 dims, 10 episodes of 600 steps); 300 s leaves them about 300 s (quick seeds 0-9 at
   # this budget with two processes on the box: 378-587 s a run, all ok; a third process pushed
