@@ -307,14 +307,15 @@ def _dump(value: Any) -> str:
 def write_best(result: StudyResult) -> Path:
     """Write the study's best values under the env in the method's YAML (text edit, so the file's
     comments stay): the env's earlier tuned block (its ``# bench tune:`` comment and keys) is
-    replaced, other keys of the env stay, and values equal to the code's defaults are dropped."""
+    replaced, other keys of the env stay, and values equal to what the env would inherit (the
+    YAML's ``default`` entry over the code's defaults) are dropped."""
     spec = suite.methods().spec(result.method)
     if spec.hparams_file is None:
         raise ValueError(f"method {result.method!r} has no hyperparameter YAML to write into")
     path = Path(spec.hparams_file)
     defaults = signature_defaults(method_class(result.method))
-    layer = (yaml.safe_load(path.read_text()) or {}).get("default") or {}
-    values = {k: v for k, v in result.best_params.items() if k in layer or defaults.get(k) != v}
+    inherited = {**defaults, **((yaml.safe_load(path.read_text()) or {}).get("default") or {})}
+    values = {k: v for k, v in result.best_params.items() if k not in inherited or inherited[k] != v}
     lines = path.read_text().splitlines()
     block = [f"  # {result.comment()}"] + [f"  {k}: {_dump(v)}" for k, v in sorted(values.items())]
     header = f"{result.env}:"

@@ -101,9 +101,11 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
                 run_params(spec.id, env, preset=name)
             continue
         assert layer in ("default", "smoke") or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
+        # An env entry over a YAML default that moved a key must restate the code default to put it back.
+        below = defaults if layer == "default" else {**defaults, **(table.get("default") or {})}
         for key, value in (values or {}).items():
             assert key in defaults and defaults[key] is not inspect.Parameter.empty, (spec.id, layer, key)
-            assert value != defaults[key], f"{spec.id} {layer}: {key}={value!r} repeats the code default"
+            assert value != below[key], f"{spec.id} {layer}: {key}={value!r} repeats what it would inherit"
 
 
 @pytest.mark.parametrize("override, message", [

@@ -96,6 +96,19 @@ def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, h
     assert again["pointmass"] == yaml.safe_load(before)["pointmass"]
 
 
+def test_the_yaml_gets_only_what_differs_from_what_the_env_inherits(tmp_path, hmm_yaml):
+    # A YAML default entry that moves a key: the env must restate the code's value to put it back,
+    # and the YAML default's own value is inherited, so it is left out.
+    table = yaml.safe_load(hmm_yaml.read_text())
+    hmm_yaml.write_text(yaml.safe_dump({**table, "default": {"n_iter": 77, "n_restarts": 4}}))
+    code = signature_defaults(method_class("hmm"))
+    result = tune.StudyResult("hmm", "toy-switching", "smoke", 3, (1000, 1001), 0.5,
+                              {"n_iter": code["n_iter"], "n_restarts": 4}, tmp_path / "s.journal")
+    tune.write_best(result)
+    assert yaml.safe_load(hmm_yaml.read_text())["toy-switching"] == {"n_iter": code["n_iter"]}
+    assert {k: resolve("hmm", "toy-switching")[k] for k in result.best_params} == result.best_params
+
+
 def test_cli_tune_reports_the_best_and_no_write_leaves_the_yaml(tmp_path, hmm_yaml, capsys):
     before = hmm_yaml.read_text()
     assert main(["tune", "--method", "hmm", "--env", "toy-switching", "--trials", "1", "--profile", "smoke",

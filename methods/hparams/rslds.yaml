@@ -26,7 +26,6 @@ salamander:
 bipedal-hardcore:
   # bench tune: study rslds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4610
   emission_variance: 0.013981961408994055
-  n_restarts: 2
   num_iters: 27
   # Seed 0 at the default (420 s, 20000 steps) hit the 900 s run limit (RunTimeout): the clock is
   # read only between 5-iteration chunks, and a chunk on 20000 steps of 24 dims and 4 modes
@@ -42,9 +41,7 @@ search_space:  # bench tune (bench/tune.py); the same for every env
   # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
   latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
 lidar-racing:
-  # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995
-  n_restarts: 2
-  num_iters: 15
+  # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995 (the values the env inherits: n_restarts 2, num_iters 15)
 # Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
 smoke:
   n_restarts: 1
