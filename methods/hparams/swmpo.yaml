@@ -43,17 +43,17 @@ salamander:
   primitive_epochs: 52.692990979813814
   z_dim: 3
 lidar-racing:
+  # bench tune: study records/tune/v2/swmpo-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5770; confirmed on dev seeds 1002, 1003, 1004: trials 0, 5, 6, kept trial 5 (mean over 5 seeds 0.6014)
+  beta: 0.0867000200459044
+  eps_quantile: 0.11367434392418024
+  eq1_epochs: 103.4535478348635
+  n_restarts: 5
+  primitive_epochs: 56.415791356125226
+  z_dim: 3
   # SAC's network width, control only, the same for every control method (sac.yaml): chosen on development seeds
   # 1000-1002 (quick, sac, UTD 1): width 64 vs 256 gave mean AUC 48.1 vs 49.4 and final return 84.7 vs
   # 72.4, at 3.8x less time a block (124 s vs 475 s for the 3 seeds).
   sac_net_width: 64
-  # bench tune: study swmpo-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5710
-  beta: 0.013981961408994055
-  eps_quantile: 0.09049441187439189
-  eq1_epochs: 80.27633760716438
-  n_restarts: 4
-  primitive_epochs: 52.692990979813814
-  z_dim: 3
 bipedal-hardcore:
   # bench tune: study swmpo-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5104
   beta: 0.04074144654166233
