@@ -101,8 +101,9 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
                 run_params(spec.id, env, preset=name)
             continue
         assert layer in ("default", "smoke") or layer in suite.envs(), f"{spec.id}: {layer!r} is no env id"
-        # An env entry over a YAML default that moved a key must restate the code default to put it back.
-        below = defaults if layer == "default" else {**defaults, **(table.get("default") or {})}
+        # An env entry over a YAML default that moved a key must restate the code default to put it back;
+        # ``smoke`` lies over env entries and presets too, so it is held to the code defaults only.
+        below = {**defaults, **(table.get("default") or {})} if layer in suite.envs() else defaults
         for key, value in (values or {}).items():
             assert key in defaults and defaults[key] is not inspect.Parameter.empty, (spec.id, layer, key)
             assert value != below[key], f"{spec.id} {layer}: {key}={value!r} repeats what it would inherit"
