@@ -57,6 +57,19 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def seed_spec(text: str) -> list[int]:
+    """``--seed`` value: one seed, or ``A-B`` for A..B inclusive (``--seed 100-109``)."""
+    first, sep, last = text.partition("-")
+    if sep and first.isdigit() and last.isdigit():
+        if int(last) < int(first):
+            raise argparse.ArgumentTypeError(f"empty seed range {text!r}: write it low-high")
+        return list(range(int(first), int(last) + 1))
+    try:
+        return [int(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: an integer or a range low-high") from None
+
+
 def _seeds(args: argparse.Namespace) -> list[int] | None:
     """The explicit seeds, or None for each env's profile seed count (checked where they are used:
     ``harness.make_specs`` for a run, ``cmd_collect`` here)."""
@@ -306,7 +319,8 @@ def build_parser() -> argparse.ArgumentParser:
     def seeds(p: argparse.ArgumentParser) -> None:
         group = p.add_mutually_exclusive_group()
         group.add_argument("--seeds", type=int, help="run seeds 0..N-1 (default: the profile's count)")
-        group.add_argument("--seed", type=int, action="append", help="an explicit seed (repeatable)")
+        group.add_argument("--seed", type=seed_spec, action="extend",
+                           help="an explicit seed, or a range low-high such as 100-109 (repeatable)")
 
     p = sub.add_parser("collect", help="collect and cache an env's datasets")
     p.add_argument("--env", action="append", required=True)
@@ -348,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--profile", default="quick")
     group = p.add_mutually_exclusive_group()
     group.add_argument("--dev-seeds", type=int, help="use seeds 1000..1000+N-1 (default 2)")
-    group.add_argument("--seed", type=int, action="append", help="an explicit development seed >= 1000 (repeatable)")
+    group.add_argument("--seed", type=seed_spec, action="extend",
+                       help="an explicit development seed >= 1000, or a range such as 1000-1004 (repeatable)")
     p.add_argument("--results", default="results/tune", help="records of the trials' runs")
     p.add_argument("--studies", default="studies", help="folder of the Optuna journal files")
     p.add_argument("--no-write", action="store_true", help="report the best values without editing the YAML")
@@ -356,9 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", default="local", help="local (default) or ray")
     p.add_argument("--confirm", type=int, default=0, metavar="K",
                    help="re-score the K best trials and trial 0 on further dev seeds; keep the best mean over all")
-    p.add_argument("--confirm-seed", type=int, action="append", default=[],
-                   help=f"a confirmation seed >= 1000 (repeatable; default the {CONFIRM_SEEDS} dev seeds above "
-                   "the study's)")
+    p.add_argument("--confirm-seed", type=seed_spec, action="extend", default=[],
+                   help=f"a confirmation seed >= 1000 or a range (repeatable; default the {CONFIRM_SEEDS} dev "
+                   "seeds above the study's)")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")

@@ -39,6 +39,8 @@ def test_list_json():
     (["run", "--method", "hmm", "--env", "pointmass", "--set", "noequals"], "key=value"),
     (["run", "--method", "hmm", "--env", "pointmass", "--seed", "-1"], "non-negative"),
     (["run", "--method", "hmm", "--env", "pointmass", "--seeds", "x"], "invalid int"),
+    (["run", "--method", "hmm", "--env", "pointmass", "--seed", "109-100"], "empty seed range"),
+    (["run", "--method", "hmm", "--env", "pointmass", "--seed", "1o0"], "invalid seed"),
     (["run", "--method", "hmm", "--env", "pointmass", "--profile", "huge"], "unknown profile"),
     (["run", "--method", "hmm", "--env", "pointmass", "--workers", "0"], "--workers"),
     (["collect", "--env", "nope"], "unknown env"),
@@ -68,6 +70,17 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, needle)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in proc.stderr, proc.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and not any(work.iterdir())
+
+
+def test_seed_ranges_expand_in_order_beside_single_seeds():
+    from bench.cli import build_parser
+
+    run = build_parser().parse_args(["run", "--method", "hmm", "--env", "pointmass",
+                                     "--seed", "100-103", "--seed", "7"])
+    assert run.seed == [100, 101, 102, 103, 7]
+    tune = build_parser().parse_args(["tune", "--method", "hmm", "--env", "pointmass", "--trials", "1",
+                                      "--seed", "1000-1001", "--confirm", "1", "--confirm-seed", "1002-1004"])
+    assert tune.seed == [1000, 1001] and tune.confirm_seed == [1002, 1003, 1004]
 
 
 def test_collect_writes_to_the_data_folder_it_is_given(tmp_path):
