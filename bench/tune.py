@@ -314,13 +314,14 @@ def write_best(result: StudyResult) -> Path:
         raise ValueError(f"method {result.method!r} has no hyperparameter YAML to write into")
     path = Path(spec.hparams_file)
     defaults = signature_defaults(method_class(result.method))
-    inherited = {**defaults, **((yaml.safe_load(path.read_text()) or {}).get("default") or {})}
+    shipped = path.read_text()
+    inherited = {**defaults, **((yaml.safe_load(shipped) or {}).get("default") or {})}
     values = {k: v for k, v in result.best_params.items() if k not in inherited or inherited[k] != v}
-    lines = path.read_text().splitlines()
+    lines = shipped.splitlines()
     block = [f"  # {result.comment()}"] + [f"  {k}: {_dump(v)}" for k, v in sorted(values.items())]
     header = f"{result.env}:"
     if header not in lines:
-        lines += [header, *block] if values else [header, f"  # {result.comment()} (the code's defaults)"]
+        lines += [header, *block] if values else [header, f"  # {result.comment()} (the values the env inherits)"]
     else:
         start = lines.index(header) + 1
         end = next((i for i in range(start, len(lines)) if lines[i] and not lines[i].startswith(" ")), len(lines))
