@@ -55,12 +55,12 @@ lidar-racing:
   # 72.4, at 3.8x less time a block (124 s vs 475 s for the 3 seeds).
   sac_net_width: 64
 bipedal-hardcore:
-  # bench tune: study swmpo-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5104
-  beta: 0.04074144654166233
-  eps_quantile: 0.09768107882805704
-  eq1_epochs: 117.8618342232764
-  n_restarts: 4
-  primitive_epochs: 67.94951385300342
+  # bench tune: study records/tune/v2/swmpo-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5170; confirmed on dev seeds 1002, 1003, 1004: trials 0, 7, 14, kept trial 14 (mean over 5 seeds 0.4745)
+  beta: 0.018104293933430934
+  eps_quantile: 0.015893154112729638
+  eq1_epochs: 107.33558656352213
+  n_restarts: 5
+  primitive_epochs: 70.40332166037757
   z_dim: 4
 # Named configurations beyond the paper's algorithm (bench run --preset NAME; methods/swmpo/method.py
 # documents each hyperparameter). A preset is applied over the env entry, and --set over it.
