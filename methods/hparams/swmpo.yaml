@@ -35,13 +35,13 @@ search_space:  # bench tune (bench/tune.py): only the paper's stages' knobs, so 
   eps_quantile: {type: float, low: 0.01, high: 0.2}
   n_restarts: {type: int, low: 1, high: 5}
 salamander:
-  # bench tune: study swmpo-salamander-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6133
-  beta: 0.013981961408994055
-  eps_quantile: 0.09049441187439189
-  eq1_epochs: 80.27633760716438
+  # bench tune: study records/tune/v2/swmpo-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6592; confirmed on dev seeds 1002, 1003, 1004: trials 0, 3, 5, 10, kept trial 5 (mean over 5 seeds 0.7333)
+  beta: 0.077166517967375
+  eps_quantile: 0.011999223819980101
+  eq1_epochs: 65.80820850030871
   n_restarts: 4
-  primitive_epochs: 52.692990979813814
-  z_dim: 3
+  primitive_epochs: 32.44251646048663
+  z_dim: 1
 lidar-racing:
   # bench tune: study records/tune/v2/swmpo-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5770; confirmed on dev seeds 1002, 1003, 1004: trials 0, 5, 6, kept trial 5 (mean over 5 seeds 0.6014)
   beta: 0.0867000200459044
