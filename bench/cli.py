@@ -189,9 +189,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         tune.search_space(method)
     for env in args.env:
         suite.envs().spec(env)
+    if not args.any_speed:
+        for env in args.env:
+            for method in args.method:
+                tune.precheck_speed(method, env, args.profile, args.studies)
     results = [tune.tune(method, env, args.trials, args.profile, seeds, args.results, args.studies,
                          progress=lambda line: print(line, flush=True), executor=args.executor,
-                         workers=args.workers, confirm=args.confirm, confirm_seeds=tuple(args.confirm_seed))
+                         workers=args.workers, confirm=args.confirm, confirm_seeds=tuple(args.confirm_seed),
+                         allow_other_speed=args.any_speed)
                for env in args.env for method in args.method]
     # Written once every study has run: a YAML edited mid-call would make the later trials' records dirty.
     for result in results:
@@ -374,6 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--confirm-seed", type=seed_spec, action="extend", default=[],
                    help=f"a confirmation seed >= 1000 or a range (repeatable; default the {CONFIRM_SEEDS} dev "
                    "seeds above the study's)")
+    p.add_argument("--any-speed", action="store_true",
+                   help="resume a study of time-bounded fits on a machine of another speed (bench/tune.py)")
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("merge", help="add other results folders' records (machines, clones, shards) to one")

@@ -6,6 +6,7 @@ import functools
 import subprocess
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import bench
 from bench import paths
@@ -58,10 +59,11 @@ def suite_version() -> str:
 
 
 @functools.cache
-def machine() -> dict[str, str]:
-    """The processor and the kernels it selects: the same code, seed and data can give other floats
-    on another CPU (torch's and OpenBLAS's AVX2 and AVX-512 kernels sum in other orders), so a
-    record that differs from another made elsewhere can say why."""
+def machine() -> dict[str, Any]:
+    """The processor, the kernels it selects and its speed: the same code, seed and data can give
+    other floats on another CPU (torch's and OpenBLAS's AVX2 and AVX-512 kernels sum in other
+    orders), and a fit bounded by wall-clock time (``max_fit_seconds``) runs fewer iterations on a
+    slower or busier one, so a record that differs from another made elsewhere can say why."""
     import platform
 
     from threadpoolctl import threadpool_info
@@ -83,4 +85,33 @@ def machine() -> dict[str, str]:
             if i.get("user_api") == "blas"]
     if blas:
         out["blas"] = ",".join(sorted(set(blas)))
+    out["speed_probe_ms"] = speed_probe_ms()
     return out
+
+
+PROBE_REPEATS = 25
+PROBE_STEPS = 400
+
+
+@functools.cache
+def speed_probe_ms() -> float:
+    """Milliseconds a fixed loop of small numpy solves takes here, the fastest of a few repeats
+    (the fastest is the least disturbed by other processes): the per-call work that dominates the
+    ssm baselines' Laplace-EM, so two machines' figures say how many of its iterations a wall-clock
+    budget buys on each. About 0.3 s, once per process."""
+    import time
+
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((4, 4)) + 4.0 * np.eye(4)
+    b = rng.standard_normal(4)
+    best = float("inf")
+    for _ in range(PROBE_REPEATS):
+        start = time.perf_counter()
+        x = b
+        for _ in range(PROBE_STEPS):
+            x = np.linalg.solve(a, x + b)
+            x = x / (1.0 + np.abs(x).sum())
+        best = min(best, time.perf_counter() - start)
+    return round(best * 1000.0, 3)

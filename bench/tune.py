@@ -27,6 +27,12 @@ Two dev seeds score a trial noisily (a seed's accuracy spreads by 0.05-0.10 on t
 so the study's best is partly the luckiest draw. ``confirm=K`` re-scores the K best trials and
 trial 0 on further dev seeds (``confirm_seeds``, by default the next ones up) and keeps the one
 of best mean over all its seeds: the study still proposes, the confirmation chooses.
+
+A method whose fits stop at a wall-clock budget (``max_fit_seconds``: the ssm baselines) scores a
+configuration by what that time buys, so a study resumed on a machine of another speed scores its
+later trials by another budget. Such a study keeps the speed probe of the machine it first ran on
+(``provenance.speed_probe_ms``) and refuses to resume where the probe differs by more than
+``SPEED_TOLERANCE`` (``allow_other_speed`` overrides).
 """
 
 from __future__ import annotations
@@ -52,6 +58,10 @@ MIN_DEV_SEEDS = 2  # a trial's objective is a mean over at least this many seeds
 CONFIRM_SEEDS = 3  # the confirmation's default seeds: this many above the study's
 OBJECTIVE = "levenshtein_accuracy"
 TYPES = ("int", "float", "categorical")
+SPEED_ATTR = "speed_probe_ms"  # the study's user attribute: the probe of the machine it first ran on
+# Box speeds within this factor count as the same machine; the probe itself varies by ~1.25 with
+# load, and a 2-core box of 2026-12-24 ran the same rslds fit at a quarter of an earlier one's pace.
+SPEED_TOLERANCE = 1.5
 
 
 @dataclass(frozen=True)
@@ -207,6 +217,40 @@ def confirm_candidates(trials: list[Any], k: int) -> list[Any]:
     return sorted(picked, key=lambda t: t.number)
 
 
+def time_bounded(method: str, env: str, profile: str) -> bool:
+    """Whether the method's fits on the env stop at a wall-clock budget (module doc)."""
+    return resolve(method, env, profile=profile).get("max_fit_seconds") is not None
+
+
+def check_speed(reference_ms: float | None, probe_ms: float, path: Path) -> None:
+    """Refuse a machine whose speed probe is not within ``SPEED_TOLERANCE`` of the study's."""
+    if reference_ms is None:
+        return
+    ratio = probe_ms / reference_ms
+    if not 1.0 / SPEED_TOLERANCE <= ratio <= SPEED_TOLERANCE:
+        pace = f"{ratio:.2f}x slower" if ratio > 1 else f"{1 / ratio:.2f}x faster"
+        raise ValueError(f"this machine is {pace} than the one study {path} ran on (speed probe {probe_ms:.1f} ms "
+                         f"vs {reference_ms:.1f} ms) and its fits stop at max_fit_seconds, so its trials would "
+                         f"be scored with another budget; resume it on such a machine, or pass --any-speed")
+
+
+def precheck_speed(method: str, env: str, profile: str, studies: str | Path) -> None:
+    """``check_speed`` for a study on disk, before any study of a ``bench tune`` call runs."""
+    path = study_path(studies, method, env, profile)
+    if not path.exists() or not time_bounded(method, env, profile):
+        return
+    import optuna
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    from bench import provenance
+
+    storage = JournalStorage(JournalFileBackend(str(path)))
+    if path.stem in {s.study_name for s in storage.get_all_studies()}:
+        reference = optuna.load_study(study_name=path.stem, storage=storage).user_attrs.get(SPEED_ATTR)
+        check_speed(reference, provenance.speed_probe_ms(), path)
+
+
 def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
     return Path(studies_dir) / f"{method}-{env}-{profile}.journal"
 
@@ -228,11 +272,12 @@ def _score(method: str, env: str, profile: str, seeds: tuple[int, ...], values: 
 def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tuple[int, ...] = DEV_SEEDS,
          results: str | Path = "results/tune", studies: str | Path = "studies",
          progress: Callable[[str], None] | None = None, executor: str = "local", workers: int = 1,
-         confirm: int = 0, confirm_seeds: tuple[int, ...] = ()) -> StudyResult:
+         confirm: int = 0, confirm_seeds: tuple[int, ...] = (), allow_other_speed: bool = False) -> StudyResult:
     """Run (or resume) the study until it holds ``n_trials`` finished trials. Trials run one after
     another (each proposal learns from the last); ``workers`` > 1 runs a trial's seeds in parallel.
     ``confirm`` > 0 re-scores the best trials on ``confirm_seeds`` (default: the next 3 dev seeds)
-    and keeps the best mean over all seeds (module doc)."""
+    and keeps the best mean over all seeds; a study of time-bounded fits resumes only on a machine
+    of its speed unless ``allow_other_speed`` (module doc)."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
@@ -267,6 +312,7 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
                          f"use another --studies folder")
     if "setup" not in study.user_attrs:
         study.set_user_attr("setup", setup)
+    _check_machine(study, path, method, env, profile, allow_other_speed)
     if not study.trials:  # trial 0 is the current configuration, so the best is never worse on these seeds
         study.enqueue_trial(current_values(method, env, space))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
@@ -298,6 +344,19 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     kept = next(t for t in finished if t.number == chosen)
     return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(kept.params), path,
                        confirm_seeds, tuple(confirmed), chosen)
+
+
+def _check_machine(study: Any, path: Path, method: str, env: str, profile: str, allow_other_speed: bool) -> None:
+    """The speed guard (module doc): the first machine to run a time-bounded study sets its probe."""
+    if not time_bounded(method, env, profile):
+        return
+    from bench import provenance
+
+    probe = provenance.speed_probe_ms()
+    if not allow_other_speed:
+        check_speed(study.user_attrs.get(SPEED_ATTR), probe, path)
+    if SPEED_ATTR not in study.user_attrs:
+        study.set_user_attr(SPEED_ATTR, probe)
 
 
 def _dump(value: Any) -> str:

@@ -33,7 +33,9 @@ variant, then the second of each, ...), skipping an episode that would take the 
 
 Time: with ``max_fit_seconds`` set, fitting checks the clock every few iterations and stops
 (keeping the best model so far, ``stopped_early`` in ``run_info``) once it is spent; the
-harness's own time limit still applies to the run as a whole.
+harness's own time limit still applies to the run as a whole. A fit that stops early has run what
+the machine's pace allowed, so its result depends on the machine: records keep its speed
+(``info["machine"]["speed_probe_ms"]``) and ``bench tune`` resumes such a study only at its speed.
 """
 
 from __future__ import annotations

@@ -49,3 +49,5 @@ def test_a_record_names_the_machine_whose_kernels_made_its_floats():
     machine = record.info["machine"]
     assert machine == provenance.machine() and machine["arch"] and "cpu" in machine
     assert machine.get("torch_cpu_capability") in (None, "DEFAULT", "AVX2", "AVX512", "ZVECTOR", "VSX", "NO AVX")
+    # and its speed, which decides how many iterations a wall-clock fit budget buys
+    assert isinstance(machine["speed_probe_ms"], float) and 0 < machine["speed_probe_ms"] < 10_000

@@ -285,3 +285,38 @@ def test_confirmation_seeds_are_checked_before_any_trial(tmp_path, capsys):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
     assert not list(tmp_path.iterdir())
+
+
+def test_only_fits_bounded_by_wall_clock_time_depend_on_the_machines_speed():
+    assert tune.time_bounded("rslds", "cheetah-terrain", "quick")  # max_fit_seconds in its YAML
+    assert not tune.time_bounded("hmm", "cheetah-terrain", "quick")
+
+
+def test_a_time_bounded_study_resumes_only_on_a_machine_of_its_speed(tmp_path, hmm_yaml, monkeypatch, capsys):
+    from bench import provenance
+
+    studies, results = tmp_path / "studies", tmp_path / "runs"
+    monkeypatch.setattr(tune, "time_bounded", lambda method, env, profile: True)
+    probe = {"ms": 10.0}
+    monkeypatch.setattr(provenance, "speed_probe_ms", lambda: probe["ms"])
+    args = ["tune", "--method", "hmm", "--env", "toy-switching", "--profile", "smoke", "--no-write",
+            "--studies", str(studies), "--results", str(results)]
+    assert main([*args, "--trials", "1"]) == 0
+    first = tune.study_path(studies, "hmm", "toy-switching", "smoke")
+    journal = first.read_bytes()
+    capsys.readouterr()
+    probe["ms"] = 40.0  # four times slower: refused before any trial, one line, the journal as it was
+    assert main([*args, "--trials", "2"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "4.00x slower" in err and "--any-speed" in err
+    assert first.read_bytes() == journal
+    with pytest.raises(ValueError, match="4.00x slower"):  # the API refuses as the CLI does
+        tune.tune("hmm", "toy-switching", 2, "smoke", (1000, 1001), results, studies)
+    assert main([*args, "--trials", "2", "--any-speed"]) == 0
+    probe["ms"] = 12.0  # within the tolerance: the same machine, a little busier
+    assert main([*args, "--trials", "3"]) == 0
+    probe["ms"] = 5.0  # faster counts as another machine too
+    assert main([*args, "--trials", "4"]) == 2 and "2.00x faster" in capsys.readouterr().err
+    # the reference stays the first machine's, whatever ran since
+    with pytest.raises(ValueError, match="speed probe 5.0 ms vs 10.0 ms"):
+        tune.precheck_speed("hmm", "toy-switching", "smoke", studies)
