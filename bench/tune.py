@@ -239,16 +239,25 @@ def precheck_speed(method: str, env: str, profile: str, studies: str | Path) -> 
     path = study_path(studies, method, env, profile)
     if not path.exists() or not time_bounded(method, env, profile):
         return
+    from bench import provenance
+
+    study = open_study(path, create=False)
+    if study is not None:
+        check_speed(study.user_attrs.get(SPEED_ATTR), provenance.speed_probe_ms(), path)
+
+
+def open_study(path: Path, create: bool = True) -> Any:
+    """The journal's study; where it holds none, a new one (``create``) or None. Loading an existing
+    study writes nothing (create_study(load_if_exists=True) appends a record to the journal each
+    time), so reading a committed study leaves its file as committed."""
     import optuna
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
-    from bench import provenance
-
     storage = JournalStorage(JournalFileBackend(str(path)))
     if path.stem in {s.study_name for s in storage.get_all_studies()}:
-        reference = optuna.load_study(study_name=path.stem, storage=storage).user_attrs.get(SPEED_ATTR)
-        check_speed(reference, provenance.speed_probe_ms(), path)
+        return optuna.load_study(study_name=path.stem, storage=storage)
+    return optuna.create_study(study_name=path.stem, storage=storage, direction="maximize") if create else None
 
 
 def study_path(studies_dir: str | Path, method: str, env: str, profile: str) -> Path:
@@ -279,8 +288,6 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     and keeps the best mean over all seeds; a study of time-bounded fits resumes only on a machine
     of its speed unless ``allow_other_speed`` (module doc)."""
     import optuna
-    from optuna.storages import JournalStorage
-    from optuna.storages.journal import JournalFileBackend
 
     if n_trials < 1:
         raise ValueError("--trials must be at least 1")
@@ -292,13 +299,8 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     path = study_path(studies, method, env, profile)
     path.parent.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(path)))
-    # Loading an existing study writes nothing (create_study(load_if_exists=True) appends a record
-    # to the journal each time), so reading a committed study leaves its file as committed.
-    if path.stem in {s.study_name for s in storage.get_all_studies()}:
-        study = optuna.load_study(study_name=path.stem, storage=storage)
-    else:
-        study = optuna.create_study(study_name=path.stem, storage=storage, direction="maximize")
+    study = open_study(path)
+    _check_machine(study, path, method, env, profile, allow_other_speed)  # before anything is written
     # A trial still RUNNING at load time was cut off (one process runs a study): it is closed as
     # FAIL, out of the count, and its values are queued again, so the resumed study goes on where
     # it stopped and reads back the seeds that trial had finished (they are records).
@@ -312,7 +314,6 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
                          f"use another --studies folder")
     if "setup" not in study.user_attrs:
         study.set_user_attr("setup", setup)
-    _check_machine(study, path, method, env, profile, allow_other_speed)
     if not study.trials:  # trial 0 is the current configuration, so the best is never worse on these seeds
         study.enqueue_trial(current_values(method, env, space))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
