@@ -1,5 +1,6 @@
 """``bench report``: a Markdown report of a results folder: the leaderboards as tables, the
-stage diagnostics of ``bench.stages``, with ``--fresh`` each modes row beside its runs on seeds no
+stage diagnostics of ``bench.stages``, the rows whose fits stopped at their time budget
+(``time_budget``), with ``--fresh`` each modes row beside its runs on seeds no
 choice used (``fresh_seeds``), the figures of ``bench.plots``, failed runs and provenance
 (commits, package versions, profiles, seeds, wall time).
 
@@ -161,6 +162,55 @@ def stage_diagnostics(recs: Sequence[RunRecord]) -> list[str]:
             *markdown_table(table, list(table.columns)), ""]
 
 
+def time_budget_table(recs: Sequence[RunRecord]) -> pd.DataFrame:
+    """One row per board row of time-bounded fits (``max_fit_seconds`` set) where at least one seed
+    stopped at the budget (``info["stopped_early"]``): how many, the iterations asked and run (the
+    most of any restart, min-max over seeds), the restarts asked and run, and the machines' speed
+    probes where recorded; a seed's last record counts."""
+    modes = [r for r in recs if r.task == "modes" and r.status == "ok" and r.params.get("max_fit_seconds")]
+    named: dict[str, str] = {}
+    labels = leaderboard.settings_labels(modes, named)
+    last = {(leaderboard.row_key(r, named), r.seed): r for r in modes}
+    rows: dict[tuple, list[RunRecord]] = defaultdict(list)
+    for (key, _), r in last.items():
+        rows[key].append(r)
+    out = []
+    for key, rs in rows.items():
+        stopped = [r for r in rs if r.info.get("stopped_early")]
+        if not stopped:
+            continue
+        ran = [max(r.info.get("iterations") or [0]) for r in rs]
+        restarts = [len(r.info.get("iterations") or []) for r in rs]
+        probes = [r.info.get("machine", {}).get("speed_probe_ms") for r in rs]
+        probes = [p for p in probes if p is not None]
+        asked = [r.params.get("num_iters", r.params.get("num_em_iters")) for r in rs]
+        out.append({"env": key[0], "method": key[1], "settings": labels[key], "preset": key[5], "n_seeds": len(rs),
+                    "stopped_early": len(stopped), "max_fit_seconds": _counts(r.params["max_fit_seconds"] for r in rs),
+                    "iterations_asked": _counts(asked), "iterations_run": f"{min(ran)}-{max(ran)}",
+                    "restarts_asked": _counts(r.params.get("n_restarts") for r in rs),
+                    "restarts_run": f"{min(restarts)}-{max(restarts)}",
+                    "speed_probe_ms": f"{min(probes):.1f}-{max(probes):.1f}" if probes else ""})
+    columns = ["env", "method", "settings", "preset", "n_seeds", "stopped_early", "max_fit_seconds",
+               "iterations_asked", "iterations_run", "restarts_asked", "restarts_run", "speed_probe_ms"]
+    return pd.DataFrame(out, columns=columns).sort_values(["env", "method", "settings"]).reset_index(drop=True)
+
+
+def time_budget(recs: Sequence[RunRecord]) -> list[str]:
+    """``time_budget_table`` under the modes board, where any row has one."""
+    table = time_budget_table(recs)
+    if not len(table):
+        return []
+    return ["### Fits stopped by their time budget", "",
+            "Rows whose fits stop at a wall-clock budget (`max_fit_seconds`, the ssm baselines) and where some seed "
+            "stopped there: that row's score is what the budget bought on the machine it ran on, so on a slower "
+            "or busier machine the same seed runs fewer iterations and can score otherwise "
+            "(`methods/NOTES-ssm.md`). `iterations_run`: the most of any restart, min-max over seeds (a budget "
+            "spent before the last restart skips the rest: `restarts_run`); "
+            "`speed_probe_ms`: the machines' speed (`bench/provenance.py`; blank: runs that predate it). "
+            "Time-bounded rows not listed finished every iteration they asked for.", "",
+            *markdown_table(table, list(table.columns)), ""]
+
+
 FRESH_KEYS = ["env", "method", "profile", "config", "preset"]
 
 
@@ -202,6 +252,7 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
             if task == "modes":
                 lines += observational_caveat(set(table["env"]))
                 lines += stage_diagnostics(recs)
+                lines += time_budget(recs)
                 if fresh_dir is not None:
                     lines += fresh_seeds(table, fresh_dir, fresh_recs)
     figures = plots.all_figures(recs, out_dir)

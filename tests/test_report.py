@@ -122,3 +122,27 @@ def test_fresh_seeds_sit_beside_the_boards_rows(results, tmp_path, capsys):
     assert "### Seeds no choice used" in (out / "report.md").read_text()
     assert main(["report", "--results", str(results), "--out", str(out), "--fresh", str(tmp_path / "none")]) == 2
     assert "--fresh" in capsys.readouterr().err
+
+
+def test_rows_whose_fits_stopped_at_their_time_budget_are_listed():
+    from test_plots import record
+
+    def fit(seed, stopped, iterations, probe=None, method="rslds", budget=300.0, status="ok"):
+        machine = {} if probe is None else {"speed_probe_ms": probe}
+        return record(method, "salamander", seed, status=status,
+                      params={"n_modes": 2, "num_iters": 20, "n_restarts": 2, "max_fit_seconds": budget},
+                      info={"stopped_early": stopped, "iterations": iterations, "machine": machine},
+                      metrics={"levenshtein_accuracy": 0.8})
+
+    recs = [fit(0, True, [5]), fit(1, False, [20, 20], probe=11.0), fit(1, True, [10], probe=42.5),  # last counts
+            fit(2, True, [5], status="failed"),  # a failed run has no score to qualify
+            fit(0, False, [20, 20], method="slds"),  # finished every iteration: not listed
+            fit(0, True, [5], method="hmm", budget=None)]  # no time budget: not listed
+    table = report.time_budget_table(recs)
+    assert list(table["method"]) == ["rslds"]
+    row = table.iloc[0]
+    assert row["n_seeds"] == 2 and row["stopped_early"] == 2
+    assert row["iterations_run"] == "5-10" and row["restarts_run"] == "1-1" and row["speed_probe_ms"] == "42.5-42.5"
+    lines = report.time_budget(recs)
+    assert lines[0] == "### Fits stopped by their time budget" and any("| salamander | rslds" in x for x in lines)
+    assert report.time_budget([fit(0, False, [20, 20])]) == []
