@@ -59,9 +59,10 @@ CONFIRM_SEEDS = 3  # the confirmation's default seeds: this many above the study
 OBJECTIVE = "levenshtein_accuracy"
 TYPES = ("int", "float", "categorical")
 SPEED_ATTR = "speed_probe_ms"  # the study's user attribute: the probe of the machine it first ran on
-# Box speeds within this factor count as the same machine; the probe itself varies by ~1.25 with
-# load, and a 2-core box of 2026-12-24 ran the same rslds fit at a quarter of an earlier one's pace.
-SPEED_TOLERANCE = 1.5
+# Box speeds within this factor count as the same machine: on one 2-core box the probe read 10.5-15.8 ms
+# (idle, loaded, two processes started together), and the box of 2026-12-24 ran the same rslds fit at a
+# quarter of an earlier box's pace (methods/NOTES-ssm.md).
+SPEED_TOLERANCE = 2.0
 
 
 @dataclass(frozen=True)

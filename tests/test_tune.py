@@ -313,10 +313,10 @@ def test_a_time_bounded_study_resumes_only_on_a_machine_of_its_speed(tmp_path, h
     with pytest.raises(ValueError, match="4.00x slower"):  # the API refuses as the CLI does
         tune.tune("hmm", "toy-switching", 2, "smoke", (1000, 1001), results, studies)
     assert main([*args, "--trials", "2", "--any-speed"]) == 0
-    probe["ms"] = 12.0  # within the tolerance: the same machine, a little busier
+    probe["ms"] = 16.0  # within the tolerance: the same machine, busier
     assert main([*args, "--trials", "3"]) == 0
-    probe["ms"] = 5.0  # faster counts as another machine too
-    assert main([*args, "--trials", "4"]) == 2 and "2.00x faster" in capsys.readouterr().err
+    probe["ms"] = 4.0  # faster counts as another machine too
+    assert main([*args, "--trials", "4"]) == 2 and "2.50x faster" in capsys.readouterr().err
     # the reference stays the first machine's, whatever ran since
-    with pytest.raises(ValueError, match="speed probe 5.0 ms vs 10.0 ms"):
+    with pytest.raises(ValueError, match="speed probe 4.0 ms vs 10.0 ms"):
         tune.precheck_speed("hmm", "toy-switching", "smoke", studies)
