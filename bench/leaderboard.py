@@ -17,7 +17,7 @@ import json
 import sys
 import types
 from collections import defaultdict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -130,6 +130,21 @@ def settings_labels(recs: Sequence[records.RunRecord],
             tag = commit if commit and commits.count(commit) == 1 else key[4]
             out[key] = f"{out[key]}@{tag}"
     return out
+
+
+def last_ok_runs(recs: Sequence[records.RunRecord], keep: Callable[[records.RunRecord], bool]
+                 ) -> tuple[dict[tuple, str], dict[tuple, list[records.RunRecord]]]:
+    """The modes rows' ``settings`` labels (over every modes record, as the board labels them) and,
+    per row (``row_key``), the last ok record of each seed among those ``keep`` accepts: what the
+    report's per-row sections (stage diagnostics, time budgets) summarise."""
+    modes = [r for r in recs if r.task == "modes"]
+    named: dict[str, str] = {}
+    labels = settings_labels(modes, named)
+    last = {(row_key(r, named), r.seed): r for r in modes if r.status == "ok" and keep(r)}
+    rows: dict[tuple, list[records.RunRecord]] = defaultdict(list)
+    for (key, _), r in last.items():
+        rows[key].append(r)
+    return labels, dict(rows)
 
 
 def _current_config(record: records.RunRecord, preset: str) -> str:

@@ -166,14 +166,8 @@ def time_budget_table(recs: Sequence[RunRecord]) -> pd.DataFrame:
     """One row per board row of time-bounded fits (``max_fit_seconds`` set) where at least one seed
     stopped at the budget (``info["stopped_early"]``): how many, the iterations asked and run (the
     most of any restart, min-max over seeds), the restarts asked and run, and the machines' speed
-    probes where recorded; a seed's last record counts."""
-    modes = [r for r in recs if r.task == "modes" and r.status == "ok" and r.params.get("max_fit_seconds")]
-    named: dict[str, str] = {}
-    labels = leaderboard.settings_labels(modes, named)
-    last = {(leaderboard.row_key(r, named), r.seed): r for r in modes}
-    rows: dict[tuple, list[RunRecord]] = defaultdict(list)
-    for (key, _), r in last.items():
-        rows[key].append(r)
+    probes where recorded; a seed's last ok record counts, labelled as on the board."""
+    labels, rows = leaderboard.last_ok_runs(recs, lambda r: r.params.get("max_fit_seconds") is not None)
     out = []
     for key, rs in rows.items():
         stopped = [r for r in rs if r.info.get("stopped_early")]

@@ -38,18 +38,11 @@ def table(recs: Sequence[RunRecord]) -> pd.DataFrame:
     accuracies: each stage's mean over seeds, then the test's framewise accuracy, the share of test
     errors within ``NEAR`` steps of a true switch (misplaced switches) and the error rate of frames
     ``FAR`` or more steps from one (stretches given the wrong mode); a seed's last record counts."""
-    modes = [r for r in recs if r.task == "modes"]
-    named: dict[str, str] = {}
-    labels = leaderboard.settings_labels(modes, named)
-    last: dict[tuple, dict] = {}
-    for r in modes:
-        if r.status == "ok" and (r.info or {}).get("stage_accuracy"):
-            key = leaderboard.row_key(r, named)
-            last[(key, r.seed)] = {"env": r.env, "method": r.method, "settings": labels[key], "preset": key[5],
-                                   **_row(r)}
-    if not last:
+    labels, rows = leaderboard.last_ok_runs(recs, lambda r: bool((r.info or {}).get("stage_accuracy")))
+    if not rows:
         return pd.DataFrame(columns=COLUMNS)
-    frame = pd.DataFrame(list(last.values()))
+    frame = pd.DataFrame([{"env": key[0], "method": key[1], "settings": labels[key], "preset": key[5], **_row(r)}
+                          for key, rs in rows.items() for r in rs])
     group = ["env", "method", "settings", "preset"]
     values = [c for c in frame.columns if c not in group]
     out = frame.groupby(group, dropna=False)[values].mean()
