@@ -52,6 +52,7 @@ from threadpoolctl import threadpool_limits
 
 from bench.episode import Episode, ModeDataset
 from methods._ssm import import_ssm
+from methods._ssm_recurrent import fast_recurrent
 from methods.base import ModeMethod
 
 _CHECK_EVERY = 5  # iterations between clock checks when max_fit_seconds is set
@@ -366,6 +367,8 @@ class SLDSModes(_SSMModes):
         em.inv_etas = np.full_like(em.inv_etas, np.log(self.emission_variance))
         if not self.learn_emissions:
             em.m_step = _no_m_step  # ssm has no switch to freeze one factor's M-step
+        if self._transitions == "recurrent":
+            fast_recurrent(model)  # the same M-step with its gradient in closed form
         return model
 
     def _posterior(self, model, datas, inputs):

@@ -44,8 +44,15 @@ def _check_control(out: str) -> None:
         assert re.search(pattern, out, re.M), pattern
 
 
+def _check_ssm(out: str) -> None:
+    report = json.loads(out.rsplit("recorded in", 1)[0])
+    assert report["m_step_autograd_s"] > 0 and report["m_step_analytic_s"] > 0
+    assert report["m_step_param_maxdiff"] < 1e-6  # the same M-step either way
+    assert report["fit_autograd_s"] > 0 and math.isfinite(report["fit_analytic_elbo"])
+
+
 SCRIPTS = {"swmpo_perf": _check_swmpo, "env_throughput": _check_env_throughput,
-           "executor_perf": _check_executor, "control_perf": _check_control}
+           "executor_perf": _check_executor, "control_perf": _check_control, "ssm_perf": _check_ssm}
 
 
 def _committed_history() -> dict[str, bytes]:
@@ -59,6 +66,13 @@ def _head() -> str:
 @pytest.mark.slow
 @pytest.mark.parametrize("script", list(SCRIPTS))
 def test_benchmark_smoke_run_prints_its_figures_and_appends_one_history_line(script, tmp_path):
+    if script == "ssm_perf":
+        from methods._ssm import SSMNotInstalledError, import_ssm
+
+        try:
+            import_ssm()
+        except SSMNotInstalledError:
+            pytest.skip("ssm is not installed (optional extra): make ssm")
     earlier = {"benchmark": script, "commit": "0" * 40, "date": "2000-01-01T00:00:00+00:00", "machine": {},
                "args": {}, "figures": {"x": 1.0}}
     path = tmp_path / f"{script}.jsonl"

@@ -175,3 +175,68 @@ def test_arhmm_lags_set_the_autoregression_order(toy):
     method = ARHMMModes(lags=2, n_restarts=1, num_em_iters=3).fit(dataset)
     assert method.model_.observations.lags == 2
     assert method.predict_modes(test[0]).shape == (len(test[0]),)
+
+
+def _recurrent_problem(kappa: float = 0.0, l2: float = 0.0):
+    """ssm RecurrentTransitions at random parameters with random expected transition counts."""
+    import ssm
+
+    rng = np.random.default_rng(0)
+    k, d, m, lengths = 3, 4, 2, (40, 70)
+    trans = ssm.transitions.RecurrentTransitions(k, d, M=m, kappa=kappa)
+    trans.l2_penalty = l2
+    trans.log_Ps, trans.Ws, trans.Rs = rng.normal(size=(k, k)), rng.normal(size=(k, m)), rng.normal(size=(k, d))
+    datas = [rng.normal(size=(n, d)) for n in lengths]
+    inputs = [rng.normal(size=(n, m)) for n in lengths]
+    joints = [rng.random(size=(n - 1, k, k)) for n in lengths]
+    expectations = [(None, j / j.sum((1, 2), keepdims=True), None) for j in joints]
+    return trans, expectations, datas, inputs
+
+
+@pytest.mark.parametrize(("kappa", "l2"), [(0.0, 0.0), (5.0, 0.3)])
+def test_recurrent_gradient_matches_autograd_of_ssm_objective(kappa, l2):
+    import copy
+
+    import autograd.numpy as anp
+    from autograd import grad
+
+    from methods import _ssm_recurrent
+
+    trans, expectations, datas, inputs = _recurrent_problem(kappa, l2)
+    n_steps = sum(len(d) for d in datas)
+
+    def ssm_objective(params):  # ssm's Transitions.m_step objective, written out
+        t = copy.deepcopy(trans)
+        t.params = params
+        total = t.log_prior()
+        for data, u, (_, joint, _) in zip(datas, inputs, expectations, strict=True):
+            total = total + anp.sum(joint * t.log_transition_matrices(data, u, None, None))
+        return -total / n_steps
+
+    value, grads = _ssm_recurrent.objective_and_gradient(trans, *_ssm_recurrent._stack(expectations, datas, inputs),
+                                                         n_steps)
+    assert value == pytest.approx(ssm_objective(trans.params), rel=1e-12)
+    for ours, theirs in zip(grads, grad(ssm_objective)(trans.params), strict=True):
+        np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-13)
+
+
+def test_recurrent_m_step_reaches_ssm_optimum_and_is_wired_into_rslds(toy):
+    import copy
+
+    from methods import _ssm_recurrent
+
+    trans, expectations, datas, inputs = _recurrent_problem(kappa=2.0)
+    ours, theirs = copy.deepcopy(trans), copy.deepcopy(trans)
+    _ssm_recurrent.fast_recurrent(type("Model", (), {"transitions": ours})())
+    nones = [None] * len(datas)
+    ours.m_step(expectations, datas, inputs, nones, nones)
+    theirs.m_step(expectations, datas, inputs, nones, nones)
+    for a, b in zip(ours.params, theirs.params, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-6)
+    assert not np.allclose(ours.Rs, trans.Rs)  # it moved
+
+    dataset, _ = toy
+    model = RSLDSModes(n_restarts=1, num_iters=2, init_em_iters=2, seed=0).fit(dataset).model_
+    assert type(model.transitions).__name__ == "FastRecurrentTransitions"
+    plain = SLDSModes(n_restarts=1, num_iters=2, init_em_iters=2, seed=0).fit(dataset).model_
+    assert type(plain.transitions).__name__ == "StationaryTransitions"
