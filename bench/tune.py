@@ -28,7 +28,7 @@ so the study's best is partly the luckiest draw. ``confirm=K`` re-scores the K b
 trial 0 on further dev seeds (``confirm_seeds``, by default the next ones up) and keeps the one
 of best mean over all its seeds: the study still proposes, the confirmation chooses.
 
-A method whose fits stop at a wall-clock budget (``max_fit_seconds``: the ssm baselines) scores a
+A method whose fits stop at a wall-clock budget (``max_fit_seconds``: slds and arhmm) scores a
 configuration by what that time buys, so a study resumed on a machine of another speed scores its
 later trials by another budget. Such a study keeps the speed probe of the machine it first ran on
 (``provenance.speed_probe_ms``) and refuses to resume where the probe differs by more than

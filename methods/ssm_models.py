@@ -20,7 +20,9 @@ per transition (o_t, a_t, o_{t+1}), aligned with ``Episode.transition_modes``.
   unobserved, for a latent the emission hides, e.g. three-mode's 2-D rotation behind a 1-D
   emission). A test episode gets its own
   Laplace-EM posterior (parameters fixed) and is decoded with ``most_likely_states``.
-- ``rslds``: the same with ``transitions="recurrent"`` (switch probabilities depend on x_{t-1}).
+- ``rslds``: the same with ``transitions="recurrent"`` (switch probabilities depend on x_{t-1});
+  its transitions' M-step runs with the gradient in closed form (``methods/_ssm_recurrent.py``)
+  instead of ssm's autograd one, the same objective and optimiser at a fraction of the cost.
 
 Every fit runs ``n_restarts`` restarts (restart r seeds numpy's global RNG, which ssm uses, with
 ``seed * 1000 + r``, restoring the caller's RNG state after) and keeps the restart with the best

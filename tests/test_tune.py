@@ -288,7 +288,8 @@ def test_confirmation_seeds_are_checked_before_any_trial(tmp_path, capsys):
 
 
 def test_only_fits_bounded_by_wall_clock_time_depend_on_the_machines_speed():
-    assert tune.time_bounded("rslds", "cheetah-terrain", "quick")  # max_fit_seconds in its YAML
+    assert tune.time_bounded("slds", "cheetah-terrain", "quick")  # max_fit_seconds in its YAML
+    assert not tune.time_bounded("rslds", "cheetah-terrain", "quick")  # bounded by iterations
     assert not tune.time_bounded("hmm", "cheetah-terrain", "quick")
 
 
