@@ -74,6 +74,8 @@ def _fast_class() -> type:
     class FastRecurrentTransitions(ssm.transitions.RecurrentTransitions):
         """``RecurrentTransitions`` whose L-BFGS-B M-step uses the closed-form gradient."""
 
+        __qualname__ = "FastRecurrentTransitions"
+
         def m_step(self, expectations, datas, inputs, masks, tags, optimizer="lbfgs", num_iters=100, **kwargs):
             if optimizer != "lbfgs":
                 return super().m_step(expectations, datas, inputs, masks, tags, optimizer=optimizer,
@@ -96,7 +98,14 @@ def _fast_class() -> type:
                               **kwargs)
             self.params = unflatten(result.x)
 
+    FastRecurrentTransitions.__module__ = __name__  # pickle finds it through the module's __getattr__
     return FastRecurrentTransitions
+
+
+def __getattr__(name: str) -> Any:
+    if name == "FastRecurrentTransitions":  # built on first use: ssm is an optional extra
+        return _fast_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def fast_recurrent(model: Any) -> Any:

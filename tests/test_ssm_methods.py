@@ -238,5 +238,8 @@ def test_recurrent_m_step_reaches_ssm_optimum_and_is_wired_into_rslds(toy):
     dataset, _ = toy
     model = RSLDSModes(n_restarts=1, num_iters=2, init_em_iters=2, seed=0).fit(dataset).model_
     assert type(model.transitions).__name__ == "FastRecurrentTransitions"
+    import pickle
+
+    assert type(pickle.loads(pickle.dumps(model)).transitions) is type(model.transitions)
     plain = SLDSModes(n_restarts=1, num_iters=2, init_em_iters=2, seed=0).fit(dataset).model_
     assert type(plain.transitions).__name__ == "StationaryTransitions"
