@@ -195,7 +195,8 @@ def time_budget(recs: Sequence[RunRecord]) -> list[str]:
     if not len(table):
         return []
     return ["### Fits stopped by their time budget", "",
-            "Rows whose fits stop at a wall-clock budget (`max_fit_seconds`, the ssm baselines) and where some seed "
+            "Rows whose fits stop at a wall-clock budget (`max_fit_seconds`: slds, arhmm, and rslds before it was "
+            "bounded by iterations) and where some seed "
             "stopped there: that row's score is what the budget bought on the machine it ran on, so on a slower "
             "or busier machine the same seed runs fewer iterations and can score otherwise "
             "(`methods/NOTES-ssm.md`). `iterations_run`: the most of any restart, min-max over seeds (a budget "
