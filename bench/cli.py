@@ -184,11 +184,12 @@ def cmd_tune(args: argparse.Namespace) -> int:
     tune.check_dev_seeds(seeds)
     tune.check_confirm(args.confirm, seeds, tuple(args.confirm_seed))  # before the first trial of any study
     check_execution(args)
-    for method in args.method:  # validate everything before the first trial
-        suite.methods().spec(method)
-        tune.search_space(method)
-    for env in args.env:
+    for env in args.env:  # validate everything before the first trial
         suite.envs().spec(env)
+    for method in args.method:
+        suite.methods().spec(method)
+        for env in args.env:
+            tune.search_space(method, env)
     if not args.any_speed:
         for env in args.env:
             for method in args.method:

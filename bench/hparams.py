@@ -50,7 +50,8 @@ from bench import suite
 from bench.registry import load_entry_point
 
 HARNESS_OWNED = ("seed",)  # set per run by the harness, never by the user
-SECTIONS = ("default", "presets", "best", "smoke", "search_space")  # YAML keys that are not env ids
+# YAML keys that are not env ids
+SECTIONS = ("default", "presets", "best", "smoke", "search_space", "search_space_by_env")
 BEST = "best"  # --preset best: each env's own best known preset
 DYNAMICS = "dynamics"
 DIMS_PARAMS = ("obs_dims", "error_dims")  # observation-dim lists that may read "dynamics"

@@ -1,12 +1,16 @@
 """``bench tune``: Optuna search over a method's declared hyperparameters, on development seeds.
 
 A method's YAML declares what may be tuned in a ``search_space`` section (one per method, the
-same for every env)::
+same for every env unless a ``search_space_by_env`` entry replaces some of its distributions on
+one env, where part of the space is out of reach there, e.g. dearer than the profile's time limit)::
 
     search_space:
       z_dim: {type: int, low: 1, high: 4}
       beta: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
       decode: {type: categorical, choices: [viterbi, segment]}
+    search_space_by_env:
+      lidar-racing:
+        z_dim: {type: int, low: 1, high: 2}
 
 A trial runs the method with the suggested values on every development seed (``DEV_SEEDS``,
 1000 and up, disjoint from the evaluation seeds 0..n-1 of every profile) and scores the mean
@@ -52,6 +56,7 @@ from bench.hparams import HParamError, method_class, resolve, signature_defaults
 from bench.paths import SOURCE_ROOT
 
 SEARCH_SPACE = "search_space"  # the YAML section; never an env id
+SEARCH_SPACE_BY_ENV = "search_space_by_env"  # env id -> distributions that replace the method-wide ones there
 DEV_SEED_START = 1000
 DEV_SEEDS = (1000, 1001)
 MIN_DEV_SEEDS = 2  # a trial's objective is a mean over at least this many seeds
@@ -112,16 +117,28 @@ def check_dev_seeds(seeds: list[int] | tuple[int, ...]) -> None:
                          f"evaluation seeds); got {low[0]}")
 
 
-def search_space(method_id: str) -> dict[str, dict[str, Any]]:
-    """The method's declared search space, validated against its hyperparameters."""
+def search_space(method_id: str, env_id: str | None = None) -> dict[str, dict[str, Any]]:
+    """The method's declared search space, validated against its hyperparameters; on ``env_id``,
+    with the distributions its ``search_space_by_env`` entry replaces (a region of the space an env
+    cannot afford, e.g. a fit dearer there than the profile's time limit)."""
     path = suite.methods().spec(method_id).hparams_file
     table = yaml.safe_load(Path(path).read_text()) or {} if path else {}
     space = table.get(SEARCH_SPACE) or {}
     if not space:
         raise ValueError(f"method {method_id!r} declares no {SEARCH_SPACE} in its YAML; nothing to tune")
+    by_env = table.get(SEARCH_SPACE_BY_ENV) or {}
+    for env in by_env:
+        if env not in suite.envs():
+            raise HParamError(f"{method_id} {SEARCH_SPACE_BY_ENV}.{env}: no such env")
+        _check_space(method_id, f"{SEARCH_SPACE_BY_ENV}.{env}", by_env[env] or {})
+    _check_space(method_id, SEARCH_SPACE, space)
+    return {**space, **(by_env.get(env_id) or {})} if env_id else space
+
+
+def _check_space(method_id: str, section: str, space: dict[str, Any]) -> None:
     known = signature_defaults(method_class(method_id))
     for name, dist in space.items():
-        where = f"{method_id} {SEARCH_SPACE}.{name}"
+        where = f"{method_id} {section}.{name}"
         if name not in known:
             raise HParamError(f"{where}: no such hyperparameter")
         kind = (dist or {}).get("type")
@@ -131,7 +148,6 @@ def search_space(method_id: str) -> dict[str, dict[str, Any]]:
             raise HParamError(f"{where}: categorical needs choices")
         if kind != "categorical" and not dist.get("low", 0) < dist.get("high", 0):
             raise HParamError(f"{where}: needs low < high")
-    return space
 
 
 def suggest(trial: Any, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -296,7 +312,7 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
     check_dev_seeds(seeds)
     confirm_seeds = check_confirm(confirm, seeds, tuple(confirm_seeds))
     suite.envs().spec(env)
-    space = search_space(method)
+    space = search_space(method, env)
     path = study_path(studies, method, env, profile)
     path.parent.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)

@@ -18,7 +18,7 @@ from bench.hparams import (
     split_overrides,
 )
 from bench.specs import MethodSpec
-from bench.tune import SEARCH_SPACE, search_space
+from bench.tune import SEARCH_SPACE, SEARCH_SPACE_BY_ENV, search_space
 
 LAYERS = """
 default:
@@ -88,8 +88,8 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
     defaults = signature_defaults(method_class(spec.id))
     table = yaml.safe_load(open(spec.hparams_file)) or {}
     for layer, values in table.items():
-        if layer == SEARCH_SPACE:
-            search_space(spec.id)  # validates it
+        if layer in (SEARCH_SPACE, SEARCH_SPACE_BY_ENV):
+            search_space(spec.id)  # validates both
             continue
         if layer == "presets":  # named configurations: they may restate a code default on purpose
             for name, preset in values.items():

@@ -49,6 +49,22 @@ def test_a_bad_search_space_is_one_clear_error(hmm_yaml):
         tune.search_space("oracle")  # no YAML at all
 
 
+def test_an_env_entry_replaces_distributions_on_that_env_only(tmp_path, hmm_yaml):
+    table = yaml.safe_load(hmm_yaml.read_text())
+    narrow = {"type": "int", "low": 2, "high": 3}
+    hmm_yaml.write_text(yaml.safe_dump({**table, "search_space_by_env": {"toy-switching": {"n_iter": narrow}}}))
+    wide = tune.search_space("hmm")
+    assert wide["n_iter"] != narrow and tune.search_space("hmm", "pointmass") == wide
+    assert tune.search_space("hmm", "toy-switching") == {**wide, "n_iter": narrow}
+    result = tune.tune("hmm", "toy-switching", 2, "smoke", (1000, 1001), tmp_path / "runs", tmp_path / "studies")
+    assert 2 <= result.best_params["n_iter"] <= 3  # the study searched the env's space
+    for bad, message in (({"no-such-env": {"n_iter": narrow}}, "no such env"),
+                         ({"toy-switching": {"n_itr": narrow}}, "no such hyperparameter")):
+        hmm_yaml.write_text(yaml.safe_dump({**table, "search_space_by_env": bad}))
+        with pytest.raises(ValueError, match=message):
+            tune.search_space("hmm")
+
+
 def test_study_resumes_reuses_runs_and_writes_the_best_into_the_yaml(tmp_path, hmm_yaml):
     results, studies = tmp_path / "runs", tmp_path / "studies"
     lines = []

@@ -31,13 +31,26 @@ bipedal-hardcore:
   n_restarts: 1
   num_iters: 5
   max_train_steps: 10000
-search_space:  # bench tune (bench/tune.py); the same for every env
+search_space:  # bench tune (bench/tune.py); search_space_by_env replaces latent_dim on three envs
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
   n_restarts: {type: int, low: 1, high: 3}
   # null: the observation's size (as every record so far); 2-8: a latent of its own size, as the ssm
   # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
   latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
+search_space_by_env:
+  # A latent of its own size only: at the observation's size (its varying dims, of 21, 35 and 32) a
+  # fit of the space's upper corner (40 iterations x 3 restarts) is far dearer than the quick
+  # profile's time limit (900 s),
+  # and so is the current configuration: v3's lidar-racing trial 0 (15 x 2 at 21 dims, 16600 steps)
+  # stopped with RunTimeout at 904 s on the slow box; salamander costs ~6 s an iteration on 3000 steps
+  # (methods/NOTES-ssm.md). A timed-out trial scores 0 and costs the study 15 minutes.
+  lidar-racing:
+    latent_dim: {type: categorical, choices: [2, 4, 8]}
+  salamander:
+    latent_dim: {type: categorical, choices: [2, 4, 8]}
+  bipedal-hardcore:
+    latent_dim: {type: categorical, choices: [2, 4, 8]}
 lidar-racing:
   # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995 (the values the env inherits: n_restarts 2, num_iters 15)
 # Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
