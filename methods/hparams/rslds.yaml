@@ -58,3 +58,9 @@ smoke:
   n_restarts: 1
   num_iters: 5
   init_em_iters: 5
+cheetah-terrain:
+  # bench tune: study records/tune/v3/rslds-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6178; confirmed on dev seeds 1002, 1003, 1004: trials 0, 6, 8, 13, kept trial 6 (mean over 5 seeds 0.6017)
+  emission_variance: 0.06100052035910122
+  latent_dim: 4
+  n_restarts: 3
+  num_iters: 37
