@@ -52,7 +52,11 @@ search_space_by_env:
   bipedal-hardcore:
     latent_dim: {type: categorical, choices: [2, 4, 8]}
 lidar-racing:
-  # bench tune: study rslds-lidar-racing-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.3995 (the values the env inherits: n_restarts 2, num_iters 15)
+  # bench tune: study records/tune/v3/rslds-lidar-racing-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.7322; confirmed on dev seeds 1002, 1003, 1004: trials 0, 6, 9, 12, kept trial 9 (mean over 5 seeds 0.7342)
+  emission_variance: 0.07456736657591488
+  latent_dim: 8
+  n_restarts: 3
+  num_iters: 20
 # Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
 smoke:
   n_restarts: 1
