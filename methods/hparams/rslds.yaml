@@ -41,8 +41,7 @@ search_space:  # bench tune (bench/tune.py); search_space_by_env replaces latent
 search_space_by_env:
   # A latent of its own size only: at the observation's size (its varying dims, of 21, 35 and 32) a
   # fit of the space's upper corner (40 iterations x 3 restarts) is far dearer than the quick
-  # profile's time limit (900 s),
-  # and so is the current configuration: v3's lidar-racing trial 0 (15 x 2 at 21 dims, 16600 steps)
+  # profile's time limit (900 s), and so is the old configuration: v3's lidar-racing trial 0 (15 x 2 at 21 dims, 16600 steps)
   # stopped with RunTimeout at 904 s on the slow box; salamander costs ~6 s an iteration on 3000 steps
   # (methods/NOTES-ssm.md). A timed-out trial scores 0 and costs the study 15 minutes.
   lidar-racing:
@@ -57,14 +56,14 @@ lidar-racing:
   latent_dim: 8
   n_restarts: 3
   num_iters: 20
-# Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
-smoke:
-  n_restarts: 1
-  num_iters: 5
-  init_em_iters: 5
 cheetah-terrain:
   # bench tune: study records/tune/v3/rslds-cheetah-terrain-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.6178; confirmed on dev seeds 1002, 1003, 1004: trials 0, 6, 8, 13, kept trial 6 (mean over 5 seeds 0.6017)
   emission_variance: 0.06100052035910122
   latent_dim: 4
   n_restarts: 3
   num_iters: 37
+# Smoke-profile budgets (the test suite's runs), applied over the env entries (bench/hparams.py).
+smoke:
+  n_restarts: 1
+  num_iters: 5
+  init_em_iters: 5
