@@ -17,8 +17,11 @@ salamander:
   # bench tune: study records/tune/v2/rslds-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 12, kept trial 4 (mean over 5 seeds 0.8328)
   emission_variance: 0.00130725047139155
   # The study chose n_restarts 3, num_iters 20 when fits stopped at a 300 s budget, but every trial at the
-  # observation's size ran 5 iterations of one restart: that is what the entry asks for now, until a
-  # study of iteration-bounded fits (records/tune/v3) replaces it.
+  # observation's size ran 5 iterations of one restart: that is what the entry asks for now. The v3 study
+  # of latents 2-8 (records/tune/v3/rslds-salamander-quick.journal) kept trial 6 (latent 2, 13 x 1) at
+  # 0.7286 over dev seeds 1000-1004, below this entry's 0.8328 on the same seeds with iteration-bounded
+  # fits (records/tune, seeds 1000-1004): not applied. A study at the observation's size follows
+  # (records/tune/v3-obs-size; methods/NOTES-ssm.md).
   n_restarts: 1
   num_iters: 5
 bipedal-hardcore:
@@ -31,7 +34,7 @@ bipedal-hardcore:
   n_restarts: 1
   num_iters: 5
   max_train_steps: 10000
-search_space:  # bench tune (bench/tune.py); search_space_by_env replaces latent_dim on three envs
+search_space:  # bench tune (bench/tune.py); search_space_by_env replaces some of it on three envs
   num_iters: {type: int, low: 10, high: 40}
   emission_variance: {type: float, low: 1.0e-4, high: 1.0e-1, log: true}
   n_restarts: {type: int, low: 1, high: 3}
@@ -39,7 +42,7 @@ search_space:  # bench tune (bench/tune.py); search_space_by_env replaces latent
   # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
   latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
 search_space_by_env:
-  # A latent of its own size only: at the observation's size (its varying dims, of 21, 35 and 32) a
+  # lidar-racing, bipedal-hardcore: a latent of its own size only, since at the observation's size (its varying dims, of 21, 35 and 32) a
   # fit of the space's upper corner (40 iterations x 3 restarts) is far dearer than the quick
   # profile's time limit (900 s), and so is the old configuration: v3's lidar-racing trial 0 (15 x 2 at 21 dims, 16600 steps)
   # stopped with RunTimeout at 904 s on the slow box; salamander costs ~6 s an iteration on 3000 steps
@@ -47,7 +50,12 @@ search_space_by_env:
   lidar-racing:
     latent_dim: {type: categorical, choices: [2, 4, 8]}
   salamander:
-    latent_dim: {type: categorical, choices: [2, 4, 8]}
+    # Latents 2-8 (the v3 study) scored below the observation's size; at its size (35 dims) an iteration
+    # of one restart costs ~20 s on 20000 steps, so iterations x restarts stay at most 30 (~600 s a fit,
+    # under the quick profile's 900 s with a margin for a slower machine).
+    latent_dim: {type: categorical, choices: [null]}
+    num_iters: {type: int, low: 5, high: 15}
+    n_restarts: {type: int, low: 1, high: 2}
   bipedal-hardcore:
     latent_dim: {type: categorical, choices: [2, 4, 8]}
 lidar-racing:
