@@ -202,7 +202,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     # Written once every study has run: a YAML edited mid-call would make the later trials' records dirty.
     for result in results:
         where = "not written (--no-write)" if args.no_write else f"written to {tune.write_best(result)}"
-        kept = f"; confirmed: kept trial {result.chosen_trial}" if result.confirm_seeds else ""
+        kept = f"; confirmed: kept {result.kept()}" if result.confirm_seeds else ""
         print(f"{result.method} {result.env}: best {tune.OBJECTIVE} {result.best_value:.4f} over "
               f"{result.n_trials} trials{kept} {json.dumps(result.best_params)}; {where}")
     return 0

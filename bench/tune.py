@@ -30,7 +30,10 @@ the YAMLs hold only what differs.
 Two dev seeds score a trial noisily (a seed's accuracy spreads by 0.05-0.10 on the paper's envs),
 so the study's best is partly the luckiest draw. ``confirm=K`` re-scores the K best trials and
 trial 0 on further dev seeds (``confirm_seeds``, by default the next ones up) and keeps the one
-of best mean over all its seeds: the study still proposes, the confirmation chooses.
+of best mean over all its seeds: the study still proposes, the confirmation chooses. Where some of
+the current configuration lies outside the space (an env's entry narrowed it), trial 0 samples
+those values and is not the current configuration: the confirmation then scores the current
+configuration too, on every seed, and keeps it unless a trial beats it (``CURRENT``).
 
 A method whose fits stop at a wall-clock budget (``max_fit_seconds``: slds and arhmm) scores a
 configuration by what that time buys, so a study resumed on a machine of another speed scores its
@@ -68,6 +71,7 @@ SPEED_ATTR = "speed_probe_ms"  # the study's user attribute: the probe of the ma
 # (idle, loaded, two processes started together), and the box of 2026-12-24 ran the same rslds fit at a
 # quarter of an earlier box's pace (methods/NOTES-ssm.md).
 SPEED_TOLERANCE = 2.0
+CURRENT = -1  # in a confirmation, the current configuration where it is not trial 0's (module doc)
 
 
 @dataclass(frozen=True)
@@ -92,10 +96,15 @@ class StudyResult:
                 f"dev seeds {seeds}, best mean {OBJECTIVE} {self.best_value:.4f}")
         if self.confirm_seeds:
             kept = dict(self.confirmed)[self.chosen_trial]
-            text += (f"; confirmed on dev seeds {', '.join(map(str, self.confirm_seeds))}: trials "
-                     f"{', '.join(str(n) for n, _ in self.confirmed)}, kept trial {self.chosen_trial} "
-                     f"(mean over {len(self.seeds) + len(self.confirm_seeds)} seeds {kept:.4f})")
+            trials = ", ".join(str(n) for n, _ in self.confirmed if n != CURRENT)
+            current = " and the current configuration" if CURRENT in dict(self.confirmed) else ""
+            text += (f"; confirmed on dev seeds {', '.join(map(str, self.confirm_seeds))}: trials {trials}"
+                     f"{current}, kept {self.kept()} (mean over {len(self.seeds) + len(self.confirm_seeds)} "
+                     f"seeds {kept:.4f})")
         return text
+
+    def kept(self) -> str:
+        return "the current configuration" if self.chosen_trial == CURRENT else f"trial {self.chosen_trial}"
 
 
 def _shown(path: Path) -> str:
@@ -177,6 +186,13 @@ def current_values(method: str, env: str, space: dict[str, dict[str, Any]]) -> d
     space; a key outside it is left for the sampler."""
     params = resolve(method, env)
     return {k: params[k] for k, dist in space.items() if in_space(params.get(k), dist)}
+
+
+def outside_space(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The values the method now runs with on the env that lie outside the space (trial 0 samples
+    them, so it is not the current configuration)."""
+    params = resolve(method, env)
+    return {k: params.get(k) for k, dist in space.items() if not in_space(params.get(k), dist)}
 
 
 def sampler_seed(study_name: str, n_done: int) -> int:
@@ -331,8 +347,13 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
                          f"use another --studies folder")
     if "setup" not in study.user_attrs:
         study.set_user_attr("setup", setup)
-    if not study.trials:  # trial 0 is the current configuration, so the best is never worse on these seeds
+    if not study.trials:  # trial 0 is the current configuration where it lies in the space (module doc)
         study.enqueue_trial(current_values(method, env, space))
+    outside = outside_space(method, env, space)
+    if outside and progress:
+        progress(f"{method} {env}: the current configuration's {json.dumps(outside)} lie outside the search "
+                 f"space, so trial 0 is not it" + ("; the confirmation scores it" if confirm else
+                                                   "; --confirm K compares the study's best with it"))
     finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     results = Path(results)
 
@@ -358,9 +379,17 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
         if progress:
             progress(f"{method} {env} confirm trial {t.number}: {OBJECTIVE} {extra:.4f} on "
                      f"{list(confirm_seeds)}, {confirmed[-1][1]:.4f} over {n_all} seeds")
+    kept_params = {}
+    if outside:  # listed first, so a trial must beat it (max keeps the first of equals)
+        kept_params[CURRENT] = {**current_values(method, env, space), **outside}
+        value, _ = _score(method, env, profile, seeds + confirm_seeds, kept_params[CURRENT], results, executor,
+                          workers)
+        confirmed.insert(0, (CURRENT, value))
+        if progress:
+            progress(f"{method} {env} confirm the current configuration: {OBJECTIVE} {value:.4f} over {n_all} seeds")
     chosen = max(confirmed, key=lambda c: c[1])[0]  # max keeps the first of equals: the earlier trial
-    kept = next(t for t in finished if t.number == chosen)
-    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), dict(kept.params), path,
+    kept_params.update({t.number: dict(t.params) for t in finished})
+    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), kept_params[chosen], path,
                        confirm_seeds, tuple(confirmed), chosen)
 
 

@@ -291,6 +291,37 @@ def test_the_confirmation_keeps_the_best_mean_over_every_seed(tmp_path, hmm_yaml
     assert "kept trial" not in unconfirmed.comment()
 
 
+def test_a_current_configuration_outside_the_space_is_confirmed_and_kept_unless_beaten(tmp_path, hmm_yaml,
+                                                                                        monkeypatch):
+    """An env's entry can narrow the space past what the method runs with (hmm's n_iter 100 outside
+    20-30): trial 0 then samples n_iter and is not the current configuration, so the confirmation
+    scores that too and keeps it unless a trial beats it over every seed."""
+    table = yaml.safe_load(hmm_yaml.read_text())
+    narrow = {"n_iter": {"type": "int", "low": 20, "high": 30}}
+    hmm_yaml.write_text(yaml.safe_dump({**table, "search_space_by_env": {"toy-switching": narrow}}))
+    assert tune.outside_space("hmm", "toy-switching", tune.search_space("hmm", "toy-switching")) == {"n_iter": 100}
+    current_score = {"value": 0.95}
+    scored = []
+
+    def fake_score(method, env, profile, seeds, values, results, executor="local", workers=1):
+        scored.append((tuple(seeds), values["n_iter"]))
+        return (current_score["value"] if values["n_iter"] == 100 else values["n_iter"] / 100), []
+
+    monkeypatch.setattr(tune, "_score", fake_score)
+    lines = []
+    result = tune.tune("hmm", "toy-switching", 3, "smoke", (1000, 1001), tmp_path / "r", tmp_path / "s",
+                       progress=lines.append, confirm=1)
+    assert ((1000, 1001, 1002, 1003, 1004), 100) in scored and result.chosen_trial == tune.CURRENT
+    assert result.best_params["n_iter"] == 100 and result.best_value <= 0.30  # the study's own best, as before
+    assert "kept the current configuration" in result.comment() and "outside the search space" in lines[0]
+    tune.write_best(result)
+    assert resolve("hmm", "toy-switching")["n_iter"] == 100
+    current_score["value"] = 0.1  # now the study's trials beat it: one of them is kept
+    beaten = tune.tune("hmm", "toy-switching", 3, "smoke", (1000, 1001), tmp_path / "r", tmp_path / "s", confirm=1)
+    assert beaten.chosen_trial != tune.CURRENT and 20 <= beaten.best_params["n_iter"] <= 30
+    assert dict(beaten.confirmed)[tune.CURRENT] == 0.1
+
+
 def test_confirmation_seeds_are_checked_before_any_trial(tmp_path, capsys):
     for bad, message in ((["--confirm", "2", "--confirm-seed", "1001", "--confirm-seed", "1002"], "must differ"),
                          (["--confirm", "2", "--confirm-seed", "5", "--confirm-seed", "1002"], "development seeds"),
