@@ -14,16 +14,14 @@ pointmass:
   n_restarts: 1
   num_iters: 40
 salamander:
-  # bench tune: study records/tune/v2/rslds-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9093; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 12, kept trial 4 (mean over 5 seeds 0.8328)
+  # bench tune: study records/tune/v3-obs-size/rslds-salamander-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.9094; confirmed on dev seeds 1002, 1003, 1004: trials 0, 4, 11, kept trial 0 (mean over 5 seeds 0.8328)
   emission_variance: 0.00130725047139155
-  # The study chose n_restarts 3, num_iters 20 when fits stopped at a 300 s budget, but every trial at the
-  # observation's size ran 5 iterations of one restart: that is what the entry asks for now. The v3 study
-  # of latents 2-8 (records/tune/v3/rslds-salamander-quick.journal) kept trial 6 (latent 2, 13 x 1) at
-  # 0.7286 over dev seeds 1000-1004, below this entry's 0.8328 on the same seeds with iteration-bounded
-  # fits (records/tune, seeds 1000-1004): not applied. A study at the observation's size follows
-  # (records/tune/v3-obs-size; methods/NOTES-ssm.md).
   n_restarts: 1
   num_iters: 5
+  # Trial 0 is this entry (the v2 study's values as its budget-bound fits ran them: 5 iterations of one
+  # restart); the iteration-bounded trials at the observation's size scored 0.888-0.909 on dev seeds
+  # 1000-1001, and the v3 study of latents 2-8 (records/tune/v3/rslds-salamander-quick.journal) kept
+  # latent 2, 13 x 1 at 0.7286 over the five dev seeds: not applied (methods/NOTES-ssm.md).
 bipedal-hardcore:
   # bench tune: study rslds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4610
   emission_variance: 0.013981961408994055
