@@ -181,18 +181,21 @@ def in_space(value: Any, dist: dict[str, Any]) -> bool:
         and dist["low"] <= value <= dist["high"]
 
 
-def current_values(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The values the method now runs with on the env (YAML and code defaults) that lie in the
-    space; a key outside it is left for the sampler."""
+def configuration(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The values the method now runs with on the env (YAML and code defaults) of the space's keys."""
     params = resolve(method, env)
-    return {k: params[k] for k, dist in space.items() if in_space(params.get(k), dist)}
+    return {k: params.get(k) for k in space}
+
+
+def current_values(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The current values that lie in the space; a key outside it is left for the sampler."""
+    return {k: v for k, v in configuration(method, env, space).items() if in_space(v, space[k])}
 
 
 def outside_space(method: str, env: str, space: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The values the method now runs with on the env that lie outside the space (trial 0 samples
-    them, so it is not the current configuration)."""
-    params = resolve(method, env)
-    return {k: params.get(k) for k, dist in space.items() if not in_space(params.get(k), dist)}
+    """The current values that lie outside the space (trial 0 samples them, so it is not the
+    current configuration)."""
+    return {k: v for k, v in configuration(method, env, space).items() if not in_space(v, space[k])}
 
 
 def sampler_seed(study_name: str, n_done: int) -> int:
@@ -379,17 +382,15 @@ def tune(method: str, env: str, n_trials: int, profile: str = "quick", seeds: tu
         if progress:
             progress(f"{method} {env} confirm trial {t.number}: {OBJECTIVE} {extra:.4f} on "
                      f"{list(confirm_seeds)}, {confirmed[-1][1]:.4f} over {n_all} seeds")
-    kept_params = {}
+    current = configuration(method, env, space)
     if outside:  # listed first, so a trial must beat it (max keeps the first of equals)
-        kept_params[CURRENT] = {**current_values(method, env, space), **outside}
-        value, _ = _score(method, env, profile, seeds + confirm_seeds, kept_params[CURRENT], results, executor,
-                          workers)
+        value, _ = _score(method, env, profile, seeds + confirm_seeds, current, results, executor, workers)
         confirmed.insert(0, (CURRENT, value))
         if progress:
             progress(f"{method} {env} confirm the current configuration: {OBJECTIVE} {value:.4f} over {n_all} seeds")
     chosen = max(confirmed, key=lambda c: c[1])[0]  # max keeps the first of equals: the earlier trial
-    kept_params.update({t.number: dict(t.params) for t in finished})
-    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), kept_params[chosen], path,
+    kept = current if chosen == CURRENT else dict(next(t for t in finished if t.number == chosen).params)
+    return StudyResult(method, env, profile, len(finished), seeds, float(best.value), kept, path,
                        confirm_seeds, tuple(confirmed), chosen)
 
 

@@ -40,10 +40,10 @@ search_space:  # bench tune (bench/tune.py); search_space_by_env replaces some o
   # examples and REDSDS give their SLDS baselines (e.g. bouncing ball x_dim 4 for obs_dim 1)
   latent_dim: {type: categorical, choices: [null, 2, 4, 8]}
 search_space_by_env:
-  # lidar-racing, bipedal-hardcore: a latent of its own size only, since at the observation's size (its varying dims, of 21, 35 and 32) a
-  # fit of the space's upper corner (40 iterations x 3 restarts) is far dearer than the quick
-  # profile's time limit (900 s), and so is the old configuration: v3's lidar-racing trial 0 (15 x 2 at 21 dims, 16600 steps)
-  # stopped with RunTimeout at 904 s on the slow box; salamander costs ~6 s an iteration on 3000 steps
+  # lidar-racing, bipedal-hardcore: a latent of its own size only, since at the observation's size
+  # (21 and 32 varying dims) a fit of the space's upper corner (40 iterations x 3 restarts) is far dearer
+  # than the quick profile's time limit (900 s), and so is the old configuration: v3's lidar-racing
+  # trial 0 (15 x 2 at 21 dims, 16600 steps) stopped with RunTimeout at 904 s on the slow box
   # (methods/NOTES-ssm.md). A timed-out trial scores 0 and costs the study 15 minutes.
   lidar-racing:
     latent_dim: {type: categorical, choices: [2, 4, 8]}
