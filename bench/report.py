@@ -1,7 +1,7 @@
-"""``bench report``: a Markdown report of a results folder: the leaderboards as tables, the
-stage diagnostics of ``bench.stages``, the rows whose fits stopped at their time budget
-(``time_budget``), with ``--fresh`` each modes row beside its runs on seeds no
-choice used (``fresh_seeds``), the figures of ``bench.plots``, failed runs and provenance
+"""``bench report``: a Markdown report of a results folder: the leaderboards as tables, SWMPO's
+standing per env (``bench.standings``), the stage diagnostics of ``bench.stages``, the rows
+whose fits stopped at their time budget (``time_budget``), with ``--fresh`` each modes row beside
+its runs on seeds no choice used (``fresh_seeds``), the figures of ``bench.plots``, failed runs and provenance
 (commits, package versions, profiles, seeds, wall time).
 
 Everything is read from the records, nothing from the clock or the machine, so the same
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from bench import leaderboard, plots, records, stages, suite
+from bench import leaderboard, plots, records, stages, standings, suite
 from bench.records import RunRecord
 
 REPORT_DIR = leaderboard.LEADERBOARD_DIR / "report"
@@ -209,13 +209,12 @@ def time_budget(recs: Sequence[RunRecord]) -> list[str]:
 FRESH_KEYS = ["env", "method", "profile", "config", "preset"]
 
 
-def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path,
-                fresh_recs: Sequence[RunRecord] | None = None) -> list[str]:
+def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path, fresh: pd.DataFrame | None = None) -> list[str]:
     """The modes rows that also ran on seeds no choice used (``fresh_dir``, e.g. ``records/untouched``;
-    ``fresh_recs``: its records, where read already), each row's headline beside the fresh seeds'
+    ``fresh``: its modes board, where computed already), each row's headline beside the fresh seeds'
     and the difference of the means; rows are the same configuration (config id and preset),
     whatever their settings label."""
-    fresh = leaderboard.table("modes", fresh_dir, fresh_recs)
+    fresh = leaderboard.table("modes", fresh_dir) if fresh is None else fresh
     metric = leaderboard.BOARDS["modes"].interval_metrics[0]
     stats = ["n_seeds", f"{metric}_mean", f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
     pick = [*FRESH_KEYS, *stats]
@@ -232,6 +231,22 @@ def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path,
             "the board's.", "", *markdown_table(both.reset_index(drop=True), columns), ""]
 
 
+def standing(table: pd.DataFrame, fresh: pd.DataFrame | None = None) -> list[str]:
+    """``bench.standings``' table under the modes board, where SWMPO has a row."""
+    rows = standings.table(table, fresh)
+    if not len(rows):
+        return []
+    fresh_text = (" `_fresh`: the same rows on the seeds no choice used (below); blank where a row did not run "
+                  "there.") if fresh is not None else ""
+    return ["### SWMPO against the best baseline and the ceiling", "",
+            f"Per env, the best current SWMPO configuration (the default or a preset) by the mean "
+            f"`{standings.METRIC}` on the board's seeds, the best baseline's (the other methods' defaults and "
+            "presets), and the best `ceiling` reference's; `gap_to_ceiling`: the ceiling's mean less SWMPO's; "
+            "`intervals`: `above` / `below` where SWMPO's 95% interval does not overlap the baseline's. Picking "
+            f"the best row is a choice made with this table in view.{fresh_text}", "",
+            *markdown_table(rows, list(rows.columns)), ""]
+
+
 def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecord],
            fresh_dir: str | Path | None = None, fresh_recs: Sequence[RunRecord] | None = None) -> str:
     """The report's Markdown; writes the figures into ``out_dir`` on the way. ``recs``: the
@@ -245,11 +260,13 @@ def render(results_dir: str | Path, out_dir: str | Path, recs: Sequence[RunRecor
         if len(table):
             lines += [f"## {TITLES[task]}", "", *markdown_table(table, COLUMNS[task]), ""]
             if task == "modes":
+                fresh = leaderboard.table("modes", fresh_dir, fresh_recs) if fresh_dir is not None else None
                 lines += observational_caveat(set(table["env"]))
+                lines += standing(table, fresh)
                 lines += stage_diagnostics(recs)
                 lines += time_budget(recs)
                 if fresh_dir is not None:
-                    lines += fresh_seeds(table, fresh_dir, fresh_recs)
+                    lines += fresh_seeds(table, fresh_dir, fresh)
     figures = plots.all_figures(recs, out_dir)
     if any(figures.values()):
         lines += ["## Figures", ""]
