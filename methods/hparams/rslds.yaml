@@ -23,14 +23,13 @@ salamander:
   # 1000-1001, and the v3 study of latents 2-8 (records/tune/v3/rslds-salamander-quick.journal) kept
   # latent 2, 13 x 1 at 0.7286 over the five dev seeds: not applied (methods/NOTES-ssm.md).
 bipedal-hardcore:
-  # bench tune: study rslds-bipedal-hardcore-quick.journal, 6 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.4610
-  emission_variance: 0.013981961408994055
-  # The study chose num_iters 27 (n_restarts 2 inherited) when fits stopped at a 300 s budget, but every
-  # trial and board seed ran 5 iterations of one restart: that is what the entry asks for now, until a
-  # study of iteration-bounded fits (records/tune/v3) replaces it. Half the default's steps halve each
-  # iteration (24 dims, 4 modes).
-  n_restarts: 1
-  num_iters: 5
+  # bench tune: study records/tune/v3/rslds-bipedal-hardcore-quick.journal, 12 trials, quick profile, dev seeds 1000, 1001, best mean levenshtein_accuracy 0.5301; confirmed on dev seeds 1002, 1003, 1004: trials 0, 6, 10 and the current configuration, kept trial 6 (mean over 5 seeds 0.4852)
+  emission_variance: 0.0008409022338544146
+  latent_dim: 8
+  n_restarts: 3
+  # num_iters: the default's 15. The entry it replaced (the observation's size, 5 iterations of one
+  # restart, the v2 study's values as its budget-bound fits ran them) scored 0.4283 over the same five
+  # dev seeds (methods/NOTES-ssm.md). Half the default's steps halve each iteration (24 dims, 4 modes).
   max_train_steps: 10000
 search_space:  # bench tune (bench/tune.py); search_space_by_env replaces some of it on three envs
   num_iters: {type: int, low: 10, high: 40}
