@@ -94,6 +94,24 @@ presets:
     eq1_epochs: 60.0
     primitive_epochs: 40.0
     z_dim: 2
+  dynamics-sticky:
+    # dynamics-restarts decoded by the sticky chain of residual-sticky (switch_rate 0.01, temperature
+    # 0.1) instead of the labels' own rate: the same fit (the stage accuracies and the kept restart equal
+    # dynamics-restarts' on every dev seed), whose refined labels switch every 5-8 steps where lidar-racing's
+    # surfaces last 75-183. Chosen on dev seeds (quick, records/dev): 1000 / 1001 / 1003 / 1004 at 0.9945 /
+    # 1.000 / 0.9365 / 0.9885 (mean 0.980) against dynamics-restarts' 0.939 / 0.993 / 0.897 / 0.961 (0.948).
+    obs_dims: dynamics
+    error_dims: dynamics
+    n_restarts: 16
+    refine_rounds: 8
+    synthesis_data: all
+    beta: 0.001
+    eps_quantile: 0.05
+    eq1_epochs: 60.0
+    primitive_epochs: 40.0
+    z_dim: 2
+    switch_rate: 0.01
+    viterbi_temperature: 0.1
   residual-sticky:
     # Stage 2 clusters a monolithic model's windowed residuals instead of Eq. 1's soft modes, one
     # re-partition by the primitives' windowed errors, decoded by a sticky chain.
@@ -116,7 +134,7 @@ presets:
     error_dims: dynamics
 # Each env's best known configuration (bench run --preset best); the leaderboard's rows show the numbers.
 best:
-  lidar-racing: dynamics-restarts
+  lidar-racing: dynamics-sticky
   salamander: residual-sticky
   # Chosen on dev seeds 1000-1002 (records/dev, quick): residual-sticky 0.978 mean levenshtein accuracy,
   # residual with the same sticky decoder (switch_rate 0.01, viterbi_temperature 0.1) 0.978, residual
