@@ -166,7 +166,7 @@ def test_run_says_what_it_will_cost_and_names_the_best_preset_first(tmp_path):
 
     (spec,) = make_specs(["swmpo"], ["lidar-racing"], [0], "quick", tasks=["modes"])
     (hint,) = _best_preset_hints([spec], [])
-    assert "preset 'dynamics-restarts'" in hint and "--preset best" in hint
+    assert "preset 'dynamics-sticky'" in hint and "--preset best" in hint
     assert _best_preset_hints([spec], ["best"]) == []
 
 
