@@ -29,6 +29,7 @@ from bench.metrics import METRIC_KEYS
 LEADERBOARD_DIR = paths.leaderboard_dir()  # the checkout's leaderboards/, else ./leaderboards
 GROUP = ["env", "method", "profile", "config", "settings", "preset"]
 AGGREGATE_ENV = "paper-envs"  # the aggregate rows' env column
+CONFIGURATION_KEYS = ["env", "method", "profile", "config", "preset"]  # one configuration, whatever its label
 
 
 @dataclass(frozen=True)

@@ -206,7 +206,7 @@ def time_budget(recs: Sequence[RunRecord]) -> list[str]:
             *markdown_table(table, list(table.columns)), ""]
 
 
-FRESH_KEYS = ["env", "method", "profile", "config", "preset"]
+FRESH_KEYS = leaderboard.CONFIGURATION_KEYS
 
 
 def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path, fresh: pd.DataFrame | None = None) -> list[str]:

@@ -35,7 +35,7 @@ def current_rows(table: pd.DataFrame) -> pd.DataFrame:
 
 def _label(row: pd.Series) -> str:
     """A row as a reader names it: its preset, else its settings (the method's where not SWMPO's)."""
-    name = row["preset"] if isinstance(row["preset"], str) and row["preset"] else row["settings"]
+    name = row["preset"] or row["settings"]
     return name if row["method"] == CANDIDATE else f"{row['method']} {name}"
 
 
@@ -56,13 +56,10 @@ def _separation(swmpo: pd.Series, baseline: pd.Series | None) -> str:
     return "overlap"
 
 
-def _fresh_mean(fresh: pd.DataFrame, row: pd.Series | None) -> float:
-    """The mean on the fresh seeds of the same configuration (env, method, profile, config, preset)."""
-    if row is None:
-        return float("nan")
-    keys = ["env", "method", "profile", "config"]
-    match = fresh[(fresh[keys] == row[keys]).all(axis=1) & (fresh["preset"].fillna("") == (row["preset"] or ""))]
-    return float(match[f"{METRIC}_mean"].iloc[0]) if len(match) else float("nan")
+def _fresh_mean(fresh_means: pd.Series, row: pd.Series | None) -> float:
+    """The mean on the fresh seeds of the same configuration (``leaderboard.CONFIGURATION_KEYS``)."""
+    key = None if row is None else tuple(row[leaderboard.CONFIGURATION_KEYS])
+    return float(fresh_means.get(key, float("nan")))
 
 
 def table(board: pd.DataFrame, fresh: pd.DataFrame | None = None) -> pd.DataFrame:
@@ -70,6 +67,8 @@ def table(board: pd.DataFrame, fresh: pd.DataFrame | None = None) -> pd.DataFram
     the modes board of seeds no choice used, adding ``FRESH_COLUMNS``."""
     out = []
     board = board.fillna({"preset": "", "reference": ""})
+    fresh_means = None if fresh is None else \
+        fresh.fillna({"preset": ""}).set_index(leaderboard.CONFIGURATION_KEYS)[f"{METRIC}_mean"]
     for env, rows in current_rows(board).groupby("env", sort=True):
         named = rows[(rows["settings"] == "default") | (rows["preset"] != "")]
         swmpo = _best(named[named["method"] == CANDIDATE])
@@ -83,11 +82,10 @@ def table(board: pd.DataFrame, fresh: pd.DataFrame | None = None) -> pd.DataFram
             for stat in ("mean", "iqm", "ci_low", "ci_high"):
                 row[f"{name}_{stat}"] = picked[f"{METRIC}_{stat}"] if picked is not None else float("nan")
         row["gap_to_ceiling"] = row["ceiling_mean"] - row["swmpo_mean"]
-        if fresh is not None:
-            fresh = fresh.fillna({"preset": ""})
-            row["swmpo_mean_fresh"] = _fresh_mean(fresh, swmpo)
-            row["baseline_mean_fresh"] = _fresh_mean(fresh, baseline)
-            row["ceiling_mean_fresh"] = _fresh_mean(fresh, ceiling)
+        if fresh_means is not None:
+            row["swmpo_mean_fresh"] = _fresh_mean(fresh_means, swmpo)
+            row["baseline_mean_fresh"] = _fresh_mean(fresh_means, baseline)
+            row["ceiling_mean_fresh"] = _fresh_mean(fresh_means, ceiling)
             row["gap_to_ceiling_fresh"] = row["ceiling_mean_fresh"] - row["swmpo_mean_fresh"]
         out.append(row)
     columns = COLUMNS + (FRESH_COLUMNS if fresh is not None else [])
