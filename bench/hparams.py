@@ -6,7 +6,9 @@ The YAML (``MethodSpec.hparams_file``) holds only what differs from the code's d
 env ids it has these sections:
 
 - ``presets``: name -> hyperparameters, named configurations beyond the default (what a README
-  would otherwise spell as ``--set`` chains); ``bench run --preset NAME`` applies one.
+  would otherwise spell as ``--set`` chains); ``bench run --preset NAME`` applies one. A preset's
+  ``base: OTHER`` starts it from another preset's values (its own values win), so a preset that
+  extends another states only what it changes; ``presets`` returns them expanded.
 - ``best``: env id -> the preset that is the env's best known configuration (``--preset best``);
   an env without one runs its default there.
 - ``smoke``: budgets for the smoke profile, applied over the env entry and any preset, so smoke
@@ -53,6 +55,7 @@ HARNESS_OWNED = ("seed",)  # set per run by the harness, never by the user
 # YAML keys that are not env ids
 SECTIONS = ("default", "presets", "best", "smoke", "search_space", "search_space_by_env")
 BEST = "best"  # --preset best: each env's own best known preset
+BASE = "base"  # a preset's key naming the preset it extends
 DYNAMICS = "dynamics"
 DIMS_PARAMS = ("obs_dims", "error_dims")  # observation-dim lists that may read "dynamics"
 
@@ -183,8 +186,20 @@ def _table(method_id: str) -> tuple[str, dict[str, Any]]:
 
 
 def presets(method_id: str) -> dict[str, dict[str, Any]]:
-    """The method's named presets (its YAML's ``presets`` section)."""
-    return dict(_table(method_id)[1].get("presets") or {})
+    """The method's named presets (its YAML's ``presets`` section), each with its ``base`` chain
+    expanded (module doc); an unknown base or a cycle is an HParamError."""
+    declared = _table(method_id)[1].get("presets") or {}
+
+    def expand(name: str, chain: tuple[str, ...]) -> dict[str, Any]:
+        if name in chain:
+            raise HParamError(f"{method_id}: preset {chain[0]!r} extends itself ({' -> '.join(chain + (name,))})")
+        if name not in declared:
+            raise HParamError(f"{method_id}: preset {chain[-1]!r} extends unknown preset {name!r}")
+        own = dict(declared[name] or {})
+        base = own.pop(BASE, None)
+        return {**expand(str(base), chain + (name,)), **own} if base is not None else own
+
+    return {name: expand(name, ()) for name in declared}
 
 
 def best_preset(method_id: str, env_id: str) -> str:

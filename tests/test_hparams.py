@@ -92,7 +92,7 @@ def test_shipped_yamls_hold_only_what_differs_from_the_code(spec):
             search_space(spec.id)  # validates both
             continue
         if layer == "presets":  # named configurations: they may restate a code default on purpose
-            for name, preset in values.items():
+            for name, preset in hparams.presets(spec.id).items():
                 assert set(preset) <= set(defaults), (spec.id, name)
             continue
         if layer == "best":  # env -> a declared preset, which resolves on that env
@@ -197,6 +197,28 @@ def test_a_preset_sits_between_the_env_entry_and_set_and_smoke_budgets_above_it(
     assert preset_name("layered", "salamander", "best") == ""
     with pytest.raises(HParamError, match="unknown preset 'mor'; its presets: diag, more"):
         preset_name("layered", "pointmass", "mor")
+
+
+def test_a_preset_extends_its_base_and_overrides_it(layered):
+    """``base: OTHER`` starts a preset from another's expanded values, its own values win; an
+    unknown base or a cycle is one clear error when the presets are read."""
+    layered.write_text(LAYERS + PRESETS.replace("best:", """  more-diag:
+    base: more
+    covariance_type: diag
+  most:
+    base: more-diag
+    tol: 0.0625
+best:"""))
+    assert hparams.presets("layered")["most"] == {"n_restarts": 4, "tol": 0.0625, "covariance_type": "diag"}
+    params = resolve("layered", "pointmass", preset="most")
+    assert (params["n_restarts"], params["tol"], params["covariance_type"]) == (4, 0.0625, "diag")
+    layered.write_text(LAYERS + PRESETS.replace("best:", "  loose:\n    base: mroe\nbest:"))
+    with pytest.raises(HParamError, match="preset 'loose' extends unknown preset 'mroe'"):
+        hparams.presets("layered")
+    layered.write_text(LAYERS + PRESETS.replace("    tol: 0.125", "    tol: 0.125\n    base: diag")
+                       .replace("    covariance_type: diag", "    covariance_type: diag\n    base: more"))
+    with pytest.raises(HParamError, match="extends itself"):
+        hparams.presets("layered")
 
 
 def test_presets_are_recorded_in_the_spec_hashed_only_when_set(layered):

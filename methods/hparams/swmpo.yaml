@@ -84,38 +84,21 @@ presets:
     # cannot escape (methods/swmpo/NOTES.md, n_restarts), and the restart of lowest error is kept from twice
     # as many. Chosen on dev seeds (quick, records/dev): 1000 / 1001 / 1003 / 1004 at 0.939 / 0.993 / 0.897 /
     # 0.961 (mean 0.948) against dynamics-focus's 0.761 / 0.915 / 0.897 / 0.992 (0.891), at ~2x the time a run.
-    obs_dims: dynamics
-    error_dims: dynamics
+    base: dynamics-focus
     n_restarts: 16
-    refine_rounds: 8
-    synthesis_data: all
-    beta: 0.001
-    eps_quantile: 0.05
-    eq1_epochs: 60.0
-    primitive_epochs: 40.0
-    z_dim: 2
   dynamics-sticky:
     # dynamics-restarts decoded by the sticky chain of residual-sticky (switch_rate 0.01, temperature
     # 0.1) instead of the labels' own rate: the same fit (the stage accuracies and the kept restart equal
     # dynamics-restarts' on every dev seed), whose refined labels switch every 5-8 steps where lidar-racing's
     # surfaces last 75-183. Chosen on dev seeds (quick, records/dev): 1000 / 1001 / 1003 / 1004 at 0.9945 /
     # 1.000 / 0.9365 / 0.9885 (mean 0.980) against dynamics-restarts' 0.939 / 0.993 / 0.897 / 0.961 (0.948).
-    obs_dims: dynamics
-    error_dims: dynamics
-    n_restarts: 16
-    refine_rounds: 8
-    synthesis_data: all
-    beta: 0.001
-    eps_quantile: 0.05
-    eq1_epochs: 60.0
-    primitive_epochs: 40.0
-    z_dim: 2
+    base: dynamics-restarts
     switch_rate: 0.01
     viterbi_temperature: 0.1
   residual-sticky:
     # Stage 2 clusters a monolithic model's windowed residuals instead of Eq. 1's soft modes, one
     # re-partition by the primitives' windowed errors, decoded by a sticky chain.
-    partition_input: residual
+    base: residual
     repartition_rounds: 1
     n_restarts: 1
     switch_rate: 0.01
