@@ -111,6 +111,15 @@ presets:
     # state, with linear primitives.
     history: 3
     primitive_depth: 0
+  history-sticky:
+    # history refined by Viterbi training: 15 hard-EM rounds that relabel by the sticky chain (refine_assign
+    # viterbi) at switch_rate 0.05 (three-mode's segments last 6-20 steps and often repeat their mode), the
+    # same chain decoding. Chosen on dev seeds 1000-1005 (quick, records/dev): mean 0.859 against history's
+    # 0.744 (1000-1003), 8 rounds 0.852, the decoder's rate alone 0.808 (methods/swmpo/NOTES.md, refine_assign).
+    base: history
+    refine_assign: viterbi
+    refine_rounds: 15
+    switch_rate: 0.05
   error-dynamics:
     # Errors on the env's dynamics dims only (multi-pointmass: the agent's own velocity; the other
     # agent's slots change with the other agent's mode).
@@ -123,7 +132,7 @@ best:
   # residual with the same sticky decoder (switch_rate 0.01, viterbi_temperature 0.1) 0.978, residual
   # alone 0.893 (the same fit as the sticky one, another decoder), residual with switch_rate 0.002 0.940.
   cheetah-terrain: residual-sticky
-  three-mode: history
+  three-mode: history-sticky
   multi-pointmass: error-dynamics
 # Smoke-profile budgets (the test suite's runs), applied over the env entry and any preset.
 smoke:
