@@ -192,7 +192,7 @@ def presets(method_id: str) -> dict[str, dict[str, Any]]:
 
     def expand(name: str, chain: tuple[str, ...]) -> dict[str, Any]:
         if name in chain:
-            raise HParamError(f"{method_id}: preset {chain[0]!r} extends itself ({' -> '.join(chain + (name,))})")
+            raise HParamError(f"{method_id}: preset {name!r} extends itself ({' -> '.join(chain + (name,))})")
         if name not in declared:
             raise HParamError(f"{method_id}: preset {chain[-1]!r} extends unknown preset {name!r}")
         own = dict(declared[name] or {})

@@ -206,9 +206,6 @@ def time_budget(recs: Sequence[RunRecord]) -> list[str]:
             *markdown_table(table, list(table.columns)), ""]
 
 
-FRESH_KEYS = leaderboard.CONFIGURATION_KEYS
-
-
 def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path, fresh: pd.DataFrame | None = None) -> list[str]:
     """The modes rows that also ran on seeds no choice used (``fresh_dir``, e.g. ``records/untouched``;
     ``fresh``: its modes board, where computed already), each row's headline beside the fresh seeds'
@@ -217,9 +214,10 @@ def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path, fresh: pd.DataFrame 
     fresh = leaderboard.table("modes", fresh_dir) if fresh is None else fresh
     metric = leaderboard.BOARDS["modes"].interval_metrics[0]
     stats = ["n_seeds", f"{metric}_mean", f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
-    pick = [*FRESH_KEYS, *stats]
+    keys = leaderboard.CONFIGURATION_KEYS
+    pick = [*keys, *stats]
     both = table[[*pick, "settings"]].fillna({"preset": ""}).merge(
-        fresh[pick].fillna({"preset": ""}), on=FRESH_KEYS, suffixes=("", "_fresh"))
+        fresh[pick].fillna({"preset": ""}), on=keys, suffixes=("", "_fresh"))
     both = both[both["env"] != leaderboard.AGGREGATE_ENV]
     if not len(both):
         return []

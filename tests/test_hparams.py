@@ -217,7 +217,7 @@ best:"""))
         hparams.presets("layered")
     layered.write_text(LAYERS + PRESETS.replace("    tol: 0.125", "    tol: 0.125\n    base: diag")
                        .replace("    covariance_type: diag", "    covariance_type: diag\n    base: more"))
-    with pytest.raises(HParamError, match="extends itself"):
+    with pytest.raises(HParamError, match=r"preset 'more' extends itself \(more -> diag -> more\)"):
         hparams.presets("layered")
 
 
