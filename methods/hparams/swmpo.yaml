@@ -103,6 +103,21 @@ presets:
     n_restarts: 1
     switch_rate: 0.01
     viterbi_temperature: 0.1
+  sticky:
+    # The paper's fit decoded by a sticky chain (switch_rate 0.03, viterbi_temperature 0.1) instead of the
+    # synthesis labels' own rate. Chosen on bouncing-ball dev seeds (quick, records/dev): 1000-1003 at 0.982
+    # (rate 0.01: 0.973; default 0.944), confirmed on 1004-1007 at 0.967 against the default's 0.940; Viterbi
+    # training there raised the refined labels (0.86-0.89 -> 0.93-0.98) but not the test (0.80-0.93).
+    switch_rate: 0.03
+    viterbi_temperature: 0.1
+  residual-restarts:
+    # residual-sticky from 3 restarts (the residual k-means, primitives and re-partition of each), the one of
+    # lowest error kept: one restart's k-means occasionally splits cheetah-terrain wrongly (dev seed 1013: k-means
+    # stage 0.798, 0.806; untouched seed 106: 0.649). Chosen on dev seeds 1010-1039 (quick, records/dev): mean 0.9777
+    # (min 0.953) against residual-sticky's 0.9728 (min 0.806), the same on the other 29 seeds (paired mean
+    # difference 0.000 without 1013), at 2.7x the time a run (38 s vs 14 s); 5 restarts on 1000-1009 0.9721 vs 0.9769.
+    base: residual-sticky
+    n_restarts: 3
   residual:
     # The residual partition alone.
     partition_input: residual
@@ -124,16 +139,29 @@ presets:
     # Errors on the env's dynamics dims only (multi-pointmass: the agent's own velocity; the other
     # agent's slots change with the other agent's mode).
     error_dims: dynamics
+  error-dynamics-sticky:
+    # error-dynamics refined by Viterbi training (refine_assign viterbi, 8 hard-EM rounds) on the sticky chain of
+    # residual-sticky (switch_rate 0.01, viterbi_temperature 0.1), which also decodes. Chosen on multi-pointmass
+    # dev seeds 1000-1003 (quick, records/dev): 0.961 against error-dynamics' 0.848 (the sticky decoder alone
+    # 0.858, switch_rate 0.03 alone 0.848); confirmed on 1004-1007: 0.964 against 0.786, higher on all eight seeds
+    # (the refined labels 0.65-0.90 -> 0.88-0.98).
+    base: error-dynamics
+    refine_assign: viterbi
+    refine_rounds: 8
+    switch_rate: 0.01
+    viterbi_temperature: 0.1
 # Each env's best known configuration (bench run --preset best); the leaderboard's rows show the numbers.
 best:
   lidar-racing: dynamics-sticky
   salamander: residual-sticky
   # Chosen on dev seeds 1000-1002 (records/dev, quick): residual-sticky 0.978 mean levenshtein accuracy,
   # residual with the same sticky decoder (switch_rate 0.01, viterbi_temperature 0.1) 0.978, residual
-  # alone 0.893 (the same fit as the sticky one, another decoder), residual with switch_rate 0.002 0.940.
-  cheetah-terrain: residual-sticky
+  # alone 0.893 (the same fit as the sticky one, another decoder), residual with switch_rate 0.002 0.940;
+  # then 3 restarts of it on dev seeds 1010-1039 (residual-restarts' comment).
+  cheetah-terrain: residual-restarts
   three-mode: history-sticky
-  multi-pointmass: error-dynamics
+  multi-pointmass: error-dynamics-sticky
+  bouncing-ball: sticky
 # Smoke-profile budgets (the test suite's runs), applied over the env entry and any preset.
 smoke:
   n_restarts: 1
