@@ -222,8 +222,9 @@ def table(task: str, results_dir: str | Path,
     """One row per (env, method, profile, config): n_seeds, mean/std of each metric over seeds,
     IQM with a 95% interval (Agarwal et al. 2021) for the board's interval metrics, the seeds
     whose runs failed (``n_failed``), whether the method is a reference, and per method one
-    aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``). ``loaded``: the folder's
-    records where the caller has read them already."""
+    aggregate row over the paper's envs (``env`` = ``AGGREGATE_ENV``); ``preset`` and ``reference``
+    are ``""`` where there is none, never NaN. ``loaded``: the folder's records where the caller has
+    read them already."""
     board = BOARDS[task]
     headline = board.interval_metrics[0]
     columns = [*GROUP, "reference", "n_seeds", "n_failed"] \

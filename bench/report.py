@@ -216,8 +216,7 @@ def fresh_seeds(table: pd.DataFrame, fresh_dir: str | Path, fresh: pd.DataFrame 
     stats = ["n_seeds", f"{metric}_mean", f"{metric}_iqm", f"{metric}_ci_low", f"{metric}_ci_high"]
     keys = leaderboard.CONFIGURATION_KEYS
     pick = [*keys, *stats]
-    both = table[[*pick, "settings"]].fillna({"preset": ""}).merge(
-        fresh[pick].fillna({"preset": ""}), on=keys, suffixes=("", "_fresh"))
+    both = table[[*pick, "settings"]].merge(fresh[pick], on=keys, suffixes=("", "_fresh"))
     both = both[both["env"] != leaderboard.AGGREGATE_ENV]
     if not len(both):
         return []

@@ -66,9 +66,7 @@ def table(board: pd.DataFrame, fresh: pd.DataFrame | None = None) -> pd.DataFram
     """One row per env where SWMPO has a current row (``current_rows``), sorted by env; ``fresh``:
     the modes board of seeds no choice used, adding ``FRESH_COLUMNS``."""
     out = []
-    board = board.fillna({"preset": "", "reference": ""})
-    fresh_means = None if fresh is None else \
-        fresh.fillna({"preset": ""}).set_index(leaderboard.CONFIGURATION_KEYS)[f"{METRIC}_mean"]
+    fresh_means = None if fresh is None else fresh.set_index(leaderboard.CONFIGURATION_KEYS)[f"{METRIC}_mean"]
     for env, rows in current_rows(board).groupby("env", sort=True):
         named = rows[(rows["settings"] == "default") | (rows["preset"] != "")]
         swmpo = _best(named[named["method"] == CANDIDATE])

@@ -189,8 +189,10 @@ def test_reference_methods_are_marked_and_failed_seeds_counted(tmp_path):
     lines += [_mode_record("slds", s, 0.0, status="failed", params={"k": 2}) for s in (0, 1)]
     (tmp_path / "records.jsonl").write_text("\n".join(lines) + "\n")
     board = table("modes", tmp_path).set_index("method")
-    assert board["reference"].fillna("").to_dict() == {"oracle": "exact", "supervised": "ceiling", "random": "floor",
-                                                       "hmm": "", "slds": ""}
+    # "" rather than NaN, the failed-only row too: standings and the report match on these columns as they are.
+    assert board["reference"].to_dict() == {"oracle": "exact", "supervised": "ceiling", "random": "floor",
+                                            "hmm": "", "slds": ""}
+    assert (board["preset"] == "").all()
     assert (board.loc["hmm", "n_seeds"], board.loc["hmm", "n_failed"]) == (2, 1)
     assert board.loc["hmm", "levenshtein_accuracy_mean"] == pytest.approx(0.75)
     assert (board.loc["slds", "n_seeds"], board.loc["slds", "n_failed"]) == (0, 2)
